@@ -1,0 +1,1 @@
+"""One generator module per species; each exposes `build(rng, test_model) -> MeshBuilder`."""

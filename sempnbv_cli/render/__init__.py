@@ -1,0 +1,1 @@
+"""Renderers: organ-coloured previews now; the sensor renderer backends (raycast, pyrender)."""
