@@ -1,1 +1,1 @@
-"""cli"""
+"""Typer commands only: parse, load config, call the stage, print where outputs went."""

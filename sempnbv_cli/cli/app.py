@@ -1,0 +1,44 @@
+"""The `sempnbv` command: one Typer app, one module per command group."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from sempnbv_cli import __version__
+from sempnbv_cli.cli import plants, scenes
+
+app = typer.Typer(
+    name="sempnbv",
+    help="sempnbv: autonomous 3D plant phenotyping — procedural plants, scenes, and next-best-view planning "
+         "(SemP-NBV) on CPUs.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"sempnbv {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def root(
+    ctx: typer.Context,
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
+    ctx.obj = {"debug": debug}
+
+
+app.add_typer(plants.app, name="plants")
+app.add_typer(scenes.app, name="scenes")
+app.command("gen-scenes")(scenes.gen_scenes)
+
+
+def main() -> None:
+    app()

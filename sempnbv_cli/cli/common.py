@@ -1,0 +1,55 @@
+"""Shared CLI plumbing: user-error handling, config options, progress bars, cache location."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from sempnbv_cli.errors import SempnbvError
+
+console = Console(stderr=True)
+out_console = Console()
+
+ConfigOpt = Annotated[Path | None, typer.Option("--config", help="YAML config file (e.g. configs/quick.yaml).")]
+SetOpt = Annotated[list[str] | None, typer.Option(
+    "--set", help="Override a config value, repeatable: --set scenes.rows=6.")]
+CacheOpt = Annotated[Path | None, typer.Option(
+    help="Folder caching generated plant meshes (default: $SEMPNBV_CACHE or ~/.cache/sempnbv).")]
+NoCacheOpt = Annotated[bool, typer.Option("--no-cache", help="Regenerate plants instead of using the cache.")]
+
+
+@contextlib.contextmanager
+def user_errors(ctx: typer.Context) -> Iterator[None]:
+    """Turn user-facing errors into one red line and exit code 2 (a traceback only with --debug)."""
+    try:
+        yield
+    except SempnbvError as e:
+        if ctx.obj and ctx.obj.get("debug"):
+            raise
+        console.print(f"[bold red]error:[/] {e}", highlight=False, soft_wrap=True)
+        raise typer.Exit(2) from None
+
+
+def cache_dir(cache: Path | None, no_cache: bool) -> Path | None:
+    """Plant-mesh cache folder, or None when disabled."""
+    if no_cache:
+        return None
+    if cache is not None:
+        return cache
+    env = os.environ.get("SEMPNBV_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "sempnbv"
+
+
+def progress_bar() -> Progress:
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                    console=console, transient=False)
