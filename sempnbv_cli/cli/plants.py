@@ -35,7 +35,7 @@ from sempnbv_cli.plants.library import (
     get_species,
     library_models,
 )
-from sempnbv_cli.plants.pot import PotGeometry, pot_mesh
+from sempnbv_cli.plants.pot import PotGeometry, pot_mesh, soil_mesh
 from sempnbv_cli.render.sheet import contact_sheet
 
 app = typer.Typer(help="The plant library: 12 procedural species (88 models) and your imported plants.",
@@ -151,7 +151,8 @@ def export(
         v = TEST_VARIANT if split == "test" else int(variant)
         mesh = PlantCache(None).load(PlantRef(info.id, v), cfg.library_seed)
         if with_pot:
-            mesh = LabeledMesh.concatenate([mesh, pot_mesh(PotGeometry())], mesh.species, mesh.variant,
+            pot = PotGeometry()
+            mesh = LabeledMesh.concatenate([mesh, pot_mesh(pot), soil_mesh(pot)], mesh.species, mesh.variant,
                                            mesh.split)
         record = RunRecord(out.parent, "plants", cfg, cfg.library_seed, name=out.name)
         write_labeled_ply(out, mesh)

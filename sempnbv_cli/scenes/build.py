@@ -7,9 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sempnbv_cli.geometry.ground import ground_plane_mesh
 from sempnbv_cli.geometry.types import BACKGROUND, LEAF, LabeledMesh
 from sempnbv_cli.plants.library import PlantCache
-from sempnbv_cli.plants.pot import pot_mesh
+from sempnbv_cli.plants.pot import pot_mesh, soil_mesh
 from sempnbv_cli.plants.transforms import make_T, rot_z
 from sempnbv_cli.scenes.spec import SceneSpec
 
@@ -48,12 +49,10 @@ class SceneGeometry:
 
 
 def ground_mesh(spec: SceneSpec) -> LabeledMesh:
-    """A black-tarp quad at z = 0 covering the grid plus a margin."""
-    m = float(spec.ground.get("margin_m", 1.0))
-    hx = (spec.cols - 1) / 2 * spec.spacing_m + m
-    hy = (spec.rows - 1) / 2 * spec.spacing_m + m
-    v = np.array([[-hx, -hy, 0], [hx, -hy, 0], [hx, hy, 0], [-hx, hy, 0]], dtype=np.float64)
-    return LabeledMesh(v, np.array([[0, 1, 2], [0, 2, 3]]), np.full(2, BACKGROUND), np.zeros(2), "ground")
+    """The black tarp at z = 0, covering the grid plus a margin."""
+    margin = float(spec.ground.get("margin_m", 1.0))
+    half = max(spec.cols - 1, spec.rows - 1) / 2 * spec.spacing_m + margin
+    return ground_plane_mesh(half_size_m=half)
 
 
 def build_scene(spec: SceneSpec, cache: PlantCache | None = None) -> SceneGeometry:
@@ -70,4 +69,5 @@ def build_scene(spec: SceneSpec, cache: PlantCache | None = None) -> SceneGeomet
             plant.face_labels[plant.face_labels != BACKGROUND] = LEAF
         parts.append(ScenePart(plant, k + 1, p.plant.label))
         parts.append(ScenePart(pot_mesh(p.pot).transformed(T), 0, f"pot{k + 1}"))
+        parts.append(ScenePart(soil_mesh(p.pot).transformed(T), 0, f"soil{k + 1}"))
     return SceneGeometry(spec, parts, poses)
