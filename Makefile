@@ -14,14 +14,20 @@ DEMO_OUT ?= runs/demo
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml
-	@# Open3D needs libusb at import time (ImportError: libusb-1.0.so.0 otherwise).
-	@if ! ldconfig -p 2>/dev/null | grep -q libusb-1.0; then \
-		echo "installing Debian package libusb-1.0-0 (required by Open3D)"; \
-		$(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq libusb-1.0-0; \
+	@# Debian packages: libusb-1.0-0 is required (Open3D fails to import without it); libosmesa6 lets the
+	@# optional pyrender backend and its tests run headless (they are skipped without it).
+	@need=""; want=""; \
+	ldconfig -p 2>/dev/null | grep -q libusb-1.0 || need="libusb-1.0-0"; \
+	ldconfig -p 2>/dev/null | grep -q libOSMesa || want="libosmesa6"; \
+	if [ -n "$$need$$want" ]; then \
+		echo "installing Debian packages: $$need $$want"; \
+		$(SUDO) apt-get update -qq || true; \
+		if [ -n "$$need" ]; then $(SUDO) apt-get install -y -qq $$need || exit 1; fi; \
+		if [ -n "$$want" ]; then $(SUDO) apt-get install -y -qq $$want || echo "warning: $$want not installed"; fi; \
 	fi
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	@$(BIN)/python -c "import torch" 2>/dev/null || $(BIN)/pip install -q "$(TORCH_SPEC)"
-	$(BIN)/pip install -q -e ".[dev]"
+	$(BIN)/pip install -q -e ".[dev,pyrender]"
 	@touch $(STAMP)
 
 demo: setup
@@ -38,6 +44,8 @@ test-all: setup
 
 bench: setup
 	$(BIN)/python bench/bench_plants.py --out bench/results/plants.json
+	$(BIN)/python bench/bench_render.py
+	$(BIN)/python bench/bench_datasets.py
 
 lint: setup
 	$(BIN)/ruff check sempnbv_cli tests bench tools

@@ -1,6 +1,7 @@
-"""Benchmark of the raycast renderer and FPS on a synthetic ~150k-triangle plant.
+"""Benchmark of the raycast renderer and FPS on the built-in test scene (12 test plants, pots, ground).
 
-Times, at 640 × 360 (rpi-cam3-wide) over the views of the paper's 5 × 16 hemisphere grid (r = 0.40 m):
+Times, at 640 × 360 (rpi-cam3-wide) over the views of the paper's 5 × 16 hemisphere grid (r = 0.40 m)
+around the first test plant (boxwood, the largest):
 depth+labels frames/s, full stereo RGB pair frames/s, the ratio of a bare `cast_rays` on the same rays to
 our depth+label frame time (target ≥ 0.7), and FPS 16,384 → 2,000 on one core. Writes
 bench/results/render.json and prints it.
@@ -23,54 +24,12 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-import trimesh  # noqa: E402
 
-from sempnbv_cli.geometry import (  # noqa: E402
-    BACKGROUND,
-    FLOWER,
-    LEAF,
-    STEM,
-    LabeledMesh,
-    farthest_point_sampling,
-    ground_plane_mesh,
-    sample_surface,
-)
+from sempnbv_cli.geometry import farthest_point_sampling, sample_surface  # noqa: E402
 from sempnbv_cli.render import RaycastRenderer  # noqa: E402
+from sempnbv_cli.scenes.build import build_scene  # noqa: E402
+from sempnbv_cli.scenes.generate import builtin_test_scene  # noqa: E402
 from sempnbv_cli.sensors import hemisphere_grid_poses, rpi_cam3_wide  # noqa: E402
-
-
-def _labeled(tm: trimesh.Trimesh, label: int, organ: int = 0) -> LabeledMesh:
-    return LabeledMesh(tm.vertices, tm.faces, np.full(len(tm.faces), label), np.full(len(tm.faces), organ))
-
-
-def synthetic_plant(rng: np.random.Generator) -> tuple[LabeledMesh, LabeledMesh]:
-    """(plant, pot): 24 ellipsoid "leaves" (icosphere subdiv 4), 40 cylinder stems, 12 icosphere
-    "flowers", around a 0.30 m tall plant on a pot top at z = 0.12 m. ≈ 146k plant triangles."""
-    parts = []
-    top = 0.12
-    for k in range(40):
-        h = rng.uniform(0.08, 0.22)
-        c = trimesh.creation.cylinder(radius=rng.uniform(0.0015, 0.004), height=h, sections=48)
-        R = trimesh.transformations.rotation_matrix(rng.uniform(0, 0.6), [np.cos(k), np.sin(k), 0])
-        c.apply_transform(R)
-        c.apply_translation([*rng.uniform(-0.04, 0.04, 2), top + h / 2])
-        parts.append(_labeled(c, STEM, k))
-    for k in range(24):
-        s = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
-        s.apply_scale([rng.uniform(0.03, 0.06), rng.uniform(0.015, 0.03), 0.003])
-        s.apply_transform(trimesh.transformations.rotation_matrix(rng.uniform(0, 2 * np.pi), [0, 0, 1]))
-        s.apply_translation([*rng.uniform(-0.12, 0.12, 2), top + rng.uniform(0.05, 0.28)])
-        parts.append(_labeled(s, LEAF, 100 + k))
-    for k in range(12):
-        f = trimesh.creation.icosphere(subdivisions=3, radius=rng.uniform(0.01, 0.02))
-        f.apply_translation([*rng.uniform(-0.08, 0.08, 2), top + rng.uniform(0.2, 0.32)])
-        parts.append(_labeled(f, FLOWER, 200 + k))
-    plant = LabeledMesh.concatenate(parts, species="synthetic")
-    pot_tm = trimesh.creation.cylinder(radius=0.08, height=top, sections=128)
-    pot_tm.apply_translation([0, 0, top / 2])
-    pot = _labeled(pot_tm, BACKGROUND)
-    pot.meta["albedo_rgb"] = (150, 80, 50)
-    return plant, pot
 
 
 def _best_time(fn, repeats: int) -> float:
@@ -94,13 +53,14 @@ def main() -> None:
 
     load_before = round(os.getloadavg()[0], 2)
     rng = np.random.default_rng(0)
-    plant, pot = synthetic_plant(rng)
-    ground = ground_plane_mesh()
-    centre = np.array([0.0, 0.0, 0.27])
+    geom = build_scene(builtin_test_scene())
+    plant = geom.plant(1)
+    lo, hi = plant.bounds()
+    centre = 0.5 * (lo + hi)
     intr = rpi_cam3_wide(640, 360)
     poses = hemisphere_grid_poses(centre)[: args.views]
 
-    renderer = RaycastRenderer([plant, pot, ground], [1, 0, 0])
+    renderer = RaycastRenderer([p.mesh for p in geom.parts], [p.instance for p in geom.parts])
     renderer.render(poses[0], intr, rgb=True, rng=rng)          # warm-up (allocations, caches)
 
     # depth + labels, and a bare cast_rays on the identical (pre-built) ray bundle, interleaved per view;
@@ -136,6 +96,7 @@ def main() -> None:
     fps_s = _best_time(lambda: farthest_point_sampling(pts, 2000), 9)
 
     result = {
+        "scene": "built-in test scene, views around the boxwood",
         "resolution": [intr.width_px, intr.height_px],
         "triangles": renderer.n_faces,
         "plant_triangles": plant.n_faces,

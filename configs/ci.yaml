@@ -10,3 +10,14 @@ scenes:
   cols: 3
   spacing_m: 0.60
   organs_fraction: 0.5
+dataset:
+  seed: 0
+  width_px: 160
+  height_px: 90
+  completion:
+    views_per_plant: 8
+    min_partial_points: 50
+    partial_points: 256
+    complete_points: 2048
+  stereo:
+    pairs_per_scene: 1

@@ -11,3 +11,11 @@ scenes:
   spacing_m: 0.60
   max_offset_m: 0.03
   organs_fraction: 0.5
+dataset:
+  # §III.B: 15,349 pairs of one complete + eight partial clouds; the same number of stereo pairs.
+  seed: 0
+  camera: rpi-cam3-wide
+  completion:
+    views_per_plant: 16
+  stereo:
+    pairs_per_scene: 160

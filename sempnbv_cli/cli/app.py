@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from sempnbv_cli import __version__
-from sempnbv_cli.cli import plants, scenes
+from sempnbv_cli.cli import datasets, plants, scenes
 
 app = typer.Typer(
     name="sempnbv",
@@ -37,7 +37,9 @@ def root(
 
 app.add_typer(plants.app, name="plants")
 app.add_typer(scenes.app, name="scenes")
+app.add_typer(datasets.app, name="dataset")
 app.command("gen-scenes")(scenes.gen_scenes)
+app.command("gen-dataset")(datasets.gen_dataset)
 
 
 def main() -> None:

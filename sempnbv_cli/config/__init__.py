@@ -1,6 +1,17 @@
 """Typed per-stage configs, safe YAML loading and `--set` overrides."""
 
 from sempnbv_cli.config.loader import load_stage_config, parse_set, read_yaml
-from sempnbv_cli.config.models import PlantsConfig, PotRange, ScenesConfig
+from sempnbv_cli.config.models import (
+    CompletionRecipe,
+    DatasetConfig,
+    PlantsConfig,
+    PotRange,
+    ScenesConfig,
+    StereoRecipe,
+)
 
-__all__ = ["PlantsConfig", "PotRange", "ScenesConfig", "load_stage_config", "parse_set", "read_yaml"]
+__all__ = [
+    "CompletionRecipe", "DatasetConfig", "PlantsConfig", "PotRange", "ScenesConfig",
+    "StereoRecipe",
+    "load_stage_config", "parse_set", "read_yaml",
+]

@@ -49,3 +49,48 @@ class ScenesConfig(_Strict):
     organs_fraction: float = Field(0.5, ge=0.0, le=1.0, description="share of scenes labelled by organ")
     pot: PotRange = PotRange()
     library_seed: int = Field(0, ge=0)
+
+
+class CompletionRecipe(_Strict):
+    """Partial/complete pairs (paper §III.B)."""
+
+    views_per_plant: int = Field(12, ge=8, le=64, description="random views rendered per plant; the first "
+                                 "8 with enough points of a class make that class's pair")
+    min_partial_points: int = Field(200, ge=1, description="partials with fewer points are discarded")
+    partial_points: int = Field(2000, ge=100, description="partials are FPS-downsampled to this")
+    complete_points: int = Field(16384, ge=1024, description="complete clouds have exactly this many points")
+    complete_voxel_m: float = Field(0.002, gt=0, le=0.02, description="voxel downsampling before FPS")
+    offset_box_m: float = Field(0.10, ge=0, le=1.0, description="side of the random-translation box")
+    classes: tuple[Literal["whole", "stem", "leaf", "flower"], ...] = ("whole", "stem", "leaf", "flower")
+
+
+class StereoRecipe(_Strict):
+    """Stereo pairs: left/right RGB and ground-truth disparity of random dataset views."""
+
+    pairs_per_scene: int = Field(12, ge=0, le=10000, description="stereo captures per scene")
+    test_fraction: float = Field(0.10, ge=0.0, lt=1.0)
+    max_disparity_px: float = Field(192.0, gt=0, description="valid = 0 < GT disparity < this")
+
+
+class DatasetConfig(_Strict):
+    """The data factory: scenes → renders → completion pairs and stereo pairs."""
+
+    seed: int = Field(0, ge=0)
+    kinds: tuple[Literal["completion", "stereo"], ...] = ("completion", "stereo")
+    camera: Literal["rpi-cam3-wide", "authors-ue5"] = "rpi-cam3-wide"
+    width_px: int | None = Field(None, ge=32, le=4608, description="image width (default: the preset's)")
+    height_px: int | None = Field(None, ge=32, le=2592)
+    view_radius_m: float = Field(0.40, gt=0.05, le=2.0, description="camera distance from the plant centre")
+    aim_cube_m: float = Field(0.10, ge=0, le=1.0, description="cameras aim at a random point of this cube")
+    model_splits: tuple[float, float, float] = Field((0.70, 0.15, 0.15),
+                                                     description="train/val/test shares of the plant models")
+    completion: CompletionRecipe = CompletionRecipe()
+    stereo: StereoRecipe = StereoRecipe()
+
+    @model_validator(mode="after")
+    def _splits_sum_to_one(self) -> DatasetConfig:
+        if abs(sum(self.model_splits) - 1.0) > 1e-6 or min(self.model_splits) < 0:
+            raise ValueError(f"model_splits must be three non-negative shares summing to 1, got {self.model_splits}")
+        if not self.kinds:
+            raise ValueError("kinds must name completion, stereo or both")
+        return self

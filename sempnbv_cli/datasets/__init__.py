@@ -1,1 +1,1 @@
-"""datasets"""
+"""Dataset builders: completion pairs and stereo pairs from rendered scenes, model splits, readers."""

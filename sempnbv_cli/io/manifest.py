@@ -40,21 +40,23 @@ class RunRecord:
 
     def __init__(self, out_dir: str | Path, stage: str, config: Any = None, seed: int | None = None,
                  name: str | None = None):
-        """Output folder `out_dir`. With `name` (a command writing one file, e.g. `sheet.png`) the
-        manifest is `<name>.manifest.json` with the resolved config inside it, so that several such
-        outputs can share a folder; otherwise `resolved_config.yaml` + `manifest.json`."""
+        """Output folder `out_dir`. `config`: the stage's config model, or a dict {section: model} for a
+        stage that reads several sections; the resolved config is written so that it can be passed back
+        as `--config`. With `name` (a command writing one file, e.g. `sheet.png`) the manifest is
+        `<name>.manifest.json` with the resolved config inside it, so that several such outputs can share a
+        folder; otherwise `resolved_config.yaml` + `manifest.json`."""
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.stage = stage
         self.name = name
-        self.config = _plain(config) if config is not None else {}
+        sections = config if isinstance(config, dict) else {stage: config} if config is not None else {}
+        self.config = {k: _plain(v) for k, v in sections.items()}
         self.seed = seed
         self.inputs: dict[str, str] = {}
         self.outputs: list[str] = []
         self.started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         if config is not None and name is None:
-            write_text(self.out_dir / "resolved_config.yaml",
-                       yaml.safe_dump({stage: self.config}, sort_keys=False))
+            write_text(self.out_dir / "resolved_config.yaml", yaml.safe_dump(self.config, sort_keys=False))
 
     def add_input(self, path: str | Path) -> None:
         p = Path(path)
@@ -79,6 +81,6 @@ class RunRecord:
             **extra,
         }
         if self.name is not None:
-            manifest["config"] = {self.stage: self.config}
+            manifest["config"] = self.config
             return write_json(self.out_dir / f"{self.name}.manifest.json", manifest)
         return write_json(self.out_dir / "manifest.json", manifest)

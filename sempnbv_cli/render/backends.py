@@ -2,7 +2,8 @@
 
 A backend is a class constructed once per scene as `Backend(meshes, instance_ids, **options)` whose
 `render(T_world_cam, intrinsics, *, rgb, normals, rng, baseline_m) -> RenderedFrame` renders a view.
-Only "raycast" (Open3D RaycastingScene) exists now; a "pyrender" backend registers here later.
+"raycast" (Open3D RaycastingScene) is the default; "pyrender" (optional extra `sempnbv-cli[pyrender]`, headless
+OSMesa or EGL) gives PBR-lit RGB with the same depth and labels; it imports OpenGL only when constructed.
 """
 
 from __future__ import annotations
@@ -12,8 +13,10 @@ from typing import Protocol
 
 import numpy as np
 
+from sempnbv_cli.errors import InputError
 from sempnbv_cli.geometry.types import LabeledMesh
 from sempnbv_cli.render.frame import RenderedFrame
+from sempnbv_cli.render.pyrender_backend import PyrenderRenderer
 from sempnbv_cli.render.raycast import RaycastRenderer
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
 
@@ -27,7 +30,7 @@ class Renderer(Protocol):
 
 
 #: Backend name → class.
-RENDER_BACKENDS: dict[str, type] = {"raycast": RaycastRenderer}
+RENDER_BACKENDS: dict[str, type] = {"raycast": RaycastRenderer, "pyrender": PyrenderRenderer}
 DEFAULT_BACKEND = "raycast"
 
 
@@ -37,5 +40,5 @@ def make_renderer(meshes: Sequence[LabeledMesh], instance_ids: Sequence[int],
     try:
         cls = RENDER_BACKENDS[backend]
     except KeyError:
-        raise ValueError(f"unknown render backend {backend!r}; available: {sorted(RENDER_BACKENDS)}") from None
+        raise InputError(f"unknown render backend {backend!r}; available: {sorted(RENDER_BACKENDS)}") from None
     return cls(meshes, instance_ids, **options)

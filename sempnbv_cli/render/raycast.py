@@ -70,7 +70,10 @@ class RaycastRenderer:
         self._labels = np.concatenate([m.face_labels for m, _ in parts] + [np.zeros(1, np.uint8)])
         self._instance = np.array([i for _, i in parts] + [0], dtype=np.uint16)
         self.materials, part_mat = build_materials([part_override(m.meta) for m, _ in parts])
-        mats = [np.full(m.n_faces, pm, np.uint16) if pm >= 0 else m.face_labels.astype(np.uint16)
+        # appearance follows the organ even where the ground-truth labels do not ("whole" scenes keep the
+        # organ labels in meta["material_labels"])
+        mats = [np.full(m.n_faces, pm, np.uint16) if pm >= 0
+                else np.asarray(m.meta.get("material_labels", m.face_labels)).astype(np.uint16)
                 for (m, _), pm in zip(parts, part_mat, strict=True)]
         self._face_material = np.concatenate(mats + [np.zeros(1, np.uint16)])
         self._ray_buffers: dict[tuple, np.ndarray] = {}

@@ -66,6 +66,7 @@ def build_scene(spec: SceneSpec, cache: PlantCache | None = None) -> SceneGeomet
         poses.append(T)
         plant = cache.load(p.plant, spec.library_seed).transformed(T)
         if spec.labelling == "whole":
+            plant.meta["material_labels"] = plant.face_labels.copy()
             plant.face_labels[plant.face_labels != BACKGROUND] = LEAF
         parts.append(ScenePart(plant, k + 1, p.plant.label))
         parts.append(ScenePart(pot_mesh(p.pot).transformed(T), 0, f"pot{k + 1}"))

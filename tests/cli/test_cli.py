@@ -89,3 +89,27 @@ def test_sheet(tmp_path):
     assert img is not None and img.shape[0] > 100
     manifest = json.loads((tmp_path / "sheet.png.manifest.json").read_text())
     assert manifest["models"] == ["gazania#0", "taro#0"]
+
+
+def test_gen_dataset_info_and_show(tmp_path):
+    out = tmp_path / "ds"
+    r = runner.invoke(app, ["gen-dataset", "--config", str(CONFIGS / "ci.yaml"), "--n", "1", "--out", str(out),
+                            "--set", "scenes.rows=1", "--set", "scenes.cols=2", "--workers", "1",
+                            "--cache", str(tmp_path / "cache")])
+    assert r.exit_code == 0, r.output
+    assert (out / "completion.h5").is_file() and (out / "stereo.h5").is_file()
+    assert "dataset:" in (out / "resolved_config.yaml").read_text()
+    r = runner.invoke(app, ["dataset", "info", str(out / "completion.h5"), "--json"])
+    assert r.exit_code == 0, r.output
+    info = json.loads(r.output)
+    assert info["schema"] == "sempnbv.completion"
+    assert sum(s["count"] for s in info["splits"].values()) >= 2
+    for kind in ("completion", "stereo"):
+        png = tmp_path / f"{kind}.png"
+        r = runner.invoke(app, ["dataset", "show", str(out / f"{kind}.h5"), "--index", "0", "--out", str(png)])
+        assert r.exit_code == 0, r.output
+        assert png.read_bytes()[:4] == b"\x89PNG"
+    r = runner.invoke(app, ["dataset", "show", str(out / "stereo.h5"), "--index", "99", "--out", str(png)])
+    assert r.exit_code == 2 and "--index 99" in r.output
+    r = runner.invoke(app, ["gen-dataset", "--only", "depth", "--out", str(out)])
+    assert r.exit_code == 2 and "--only 'depth'" in r.output
