@@ -46,6 +46,7 @@ bench: setup
 	$(BIN)/python bench/bench_plants.py --out bench/results/plants.json
 	$(BIN)/python bench/bench_render.py
 	$(BIN)/python bench/bench_datasets.py
+	$(BIN)/python bench/bench_completion.py
 
 lint: setup
 	$(BIN)/ruff check sempnbv_cli tests bench tools

@@ -21,3 +21,15 @@ dataset:
     complete_points: 2048
   stereo:
     pairs_per_scene: 1
+completion_train:
+  # seconds: one epoch of the tiny model on the CI dataset (2,048-point GT), validation on 8 pairs
+  model: tiny
+  epochs: 1
+  batch_size: 4
+  lr: 5.0e-4
+  schedule: cosine
+  warmup_epochs: 0.0
+  val_every: 1
+  val_max_pairs: 8
+  threads: 1
+  seed: 0

@@ -16,6 +16,23 @@ dataset:
   seed: 0
   camera: rpi-cam3-wide
   completion:
-    views_per_plant: 16
+    views_per_plant: 20
+    pairs_per_plant: 2
   stereo:
     pairs_per_scene: 160
+completion_train:
+  # PCN AdaPoinTr settings (§5): 600 epochs, batch 16, AdamW lr 1e-4 with 0.9^(epoch/21) decay, weight decay
+  # 5e-4, gradient clip 10; the best model chosen on validation every 5 epochs (paper §IV.A). The paper
+  # fine-tuned from the PCN checkpoint: pass it with --init-from if you have it.
+  model: paper
+  epochs: 600
+  batch_size: 16
+  lr: 1.0e-4
+  schedule: pointr
+  warmup_epochs: 0.0
+  weight_decay: 5.0e-4
+  clip_grad_norm: 10.0
+  val_every: 5
+  threads: 1
+  seed: 0
+  chamfer_subsample: null

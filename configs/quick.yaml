@@ -24,3 +24,22 @@ dataset:
     views_per_plant: 10
   stereo:
     pairs_per_scene: 12
+completion_train:
+  # tiny AdaPoinTr (1.78 M parameters) from scratch in ≤ 30 min on 2 cores (reference/completion.md §8,
+  # bench/results/completion.json): ≈ 1,350 train pairs / 8 = 170 steps × 1.5–2.6 s (one thread, loss
+  # Chamfer on 8,192 points; the range is the machine's load) ≈ 4–7 min per epoch, plus ≈ 20 s validation;
+  # 4 epochs ≈ 5.4k sample-updates. Cosine with a higher lr than the paper's, as suits a short run.
+  model: tiny
+  epochs: 4
+  batch_size: 8
+  lr: 5.0e-4
+  schedule: cosine
+  warmup_epochs: 0.5
+  min_lr_ratio: 0.02
+  weight_decay: 5.0e-4
+  clip_grad_norm: 10.0
+  val_every: 1
+  val_max_pairs: 150
+  threads: 1
+  seed: 0
+  chamfer_subsample: 8192

@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from sempnbv_cli import __version__
-from sempnbv_cli.cli import datasets, plants, scenes
+from sempnbv_cli.cli import completion, datasets, plants, scenes
 
 app = typer.Typer(
     name="sempnbv",
@@ -40,6 +40,8 @@ app.add_typer(scenes.app, name="scenes")
 app.add_typer(datasets.app, name="dataset")
 app.command("gen-scenes")(scenes.gen_scenes)
 app.command("gen-dataset")(datasets.gen_dataset)
+app.command("train-completion")(completion.train_completion)
+app.command("eval-completion")(completion.eval_completion)
 
 
 def main() -> None:

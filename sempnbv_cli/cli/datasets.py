@@ -38,7 +38,7 @@ def gen_dataset(
     only: Annotated[list[str] | None, typer.Option(help="Build only this kind: completion or stereo.")] = None,
     scenes: Annotated[Path | None, typer.Option(
         help="Folder of scene JSON files (from gen-scenes); default: generate them from the config.")] = None,
-    n: Annotated[int | None, typer.Option(help="Number of scenes to generate [config: scenes.n].")] = None,
+    n: Annotated[int | None, typer.Option(help="Number of scenes to generate (config: scenes.n).")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of both the scenes and the dataset.")] = None,
     workers: Annotated[int, typer.Option(help="Parallel processes (one scene each); default: all cores.")] = 0,
     cache: CacheOpt = None,

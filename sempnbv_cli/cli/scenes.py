@@ -30,9 +30,9 @@ app = typer.Typer(help="Inspect scenes (pot grids of plants).", no_args_is_help=
 def gen_scenes(
     ctx: typer.Context,
     out: Annotated[Path, typer.Option(help="Folder for the scene JSON files.")] = Path("runs/scenes"),
-    n: Annotated[int | None, typer.Option(help="Number of scenes [config: scenes.n, default 96].")] = None,
+    n: Annotated[int | None, typer.Option(help="Number of scenes (config: scenes.n, default 96).")] = None,
     split: Annotated[str | None, typer.Option(help="Plant models to draw from: train or test.")] = None,
-    seed: Annotated[int | None, typer.Option(help="Random seed [config: scenes.seed].")] = None,
+    seed: Annotated[int | None, typer.Option(help="Random seed (config: scenes.seed).")] = None,
     plants: Annotated[list[Path] | None, typer.Option(
         help="Place these imported plant PLYs (from `plants import`) instead of the library.")] = None,
     config: ConfigOpt = None,

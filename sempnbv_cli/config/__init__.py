@@ -9,9 +9,10 @@ from sempnbv_cli.config.models import (
     ScenesConfig,
     StereoRecipe,
 )
+from sempnbv_cli.config.training import CompletionTrainConfig
 
 __all__ = [
-    "CompletionRecipe", "DatasetConfig", "PlantsConfig", "PotRange", "ScenesConfig",
+    "CompletionRecipe", "CompletionTrainConfig", "DatasetConfig", "PlantsConfig", "PotRange", "ScenesConfig",
     "StereoRecipe",
     "load_stage_config", "parse_set", "read_yaml",
 ]

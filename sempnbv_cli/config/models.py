@@ -54,14 +54,22 @@ class ScenesConfig(_Strict):
 class CompletionRecipe(_Strict):
     """Partial/complete pairs (paper §III.B)."""
 
-    views_per_plant: int = Field(12, ge=8, le=64, description="random views rendered per plant; the first "
-                                 "8 with enough points of a class make that class's pair")
+    views_per_plant: int = Field(12, ge=8, le=128, description="random views rendered per plant; consecutive "
+                                 "groups of 8 with enough points of a class make that class's pairs")
+    pairs_per_plant: int = Field(1, ge=1, le=16, description="pairs per plant and class (the paper's 15,349 "
+                                 "pairs from 96 × 42 plants are about two per plant)")
     min_partial_points: int = Field(200, ge=1, description="partials with fewer points are discarded")
     partial_points: int = Field(2000, ge=100, description="partials are FPS-downsampled to this")
     complete_points: int = Field(16384, ge=1024, description="complete clouds have exactly this many points")
     complete_voxel_m: float = Field(0.002, gt=0, le=0.02, description="voxel downsampling before FPS")
     offset_box_m: float = Field(0.10, ge=0, le=1.0, description="side of the random-translation box")
     classes: tuple[Literal["whole", "stem", "leaf", "flower"], ...] = ("whole", "stem", "leaf", "flower")
+
+    @model_validator(mode="after")
+    def _enough_views(self) -> CompletionRecipe:
+        if self.views_per_plant < 8 * self.pairs_per_plant:
+            raise ValueError(f"views_per_plant must be at least 8 × pairs_per_plant = {8 * self.pairs_per_plant}")
+        return self
 
 
 class StereoRecipe(_Strict):

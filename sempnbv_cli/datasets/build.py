@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from sempnbv_cli.config.models import DatasetConfig
-from sempnbv_cli.datasets.completion import make_pair
+from sempnbv_cli.datasets.completion import make_pairs
 from sempnbv_cli.datasets.splits import model_splits, split_for
 from sempnbv_cli.datasets.stereo import stereo_sample
 from sempnbv_cli.errors import InputError
@@ -78,11 +78,8 @@ def scene_shards(spec: SceneSpec, cfg: DatasetConfig, cache_dir: str | None, nth
             for T in poses:
                 frame = renderer.render(T, intr, rgb=False)
                 views.append(frame.to_points(mask=frame.instance == inst))
-            for cls in classes:
-                pair = make_pair(views, cls, recipe, rng)
-                if pair is None:
-                    continue
-                for key, value in (("split", split), ("class", cls), ("species", pot.plant.species),
+            for pair in (p for cls in classes for p in make_pairs(views, cls, recipe, rng)):
+                for key, value in (("split", split), ("class", pair.cls), ("species", pot.plant.species),
                                    ("model_id", pot.plant.label), ("scene", spec.id), ("instance", inst),
                                    ("offset", pair.offset), ("centre_world", pair.centre_world),
                                    ("complete", pair.complete), ("complete_semantic", pair.complete_semantic),

@@ -60,14 +60,23 @@ def downsample_complete(points: LabeledPoints, recipe: CompletionRecipe) -> Labe
     return out
 
 
-def make_pair(views: list[LabeledPoints], cls: str, recipe: CompletionRecipe, rng: np.random.Generator
-              ) -> CompletionPair | None:
-    """Build the pair of class `cls` from one plant's per-view clouds (world frame, target plant only),
-    using the first 8 views with at least `min_partial_points` points of that class; None if fewer."""
+def make_pairs(views: list[LabeledPoints], cls: str, recipe: CompletionRecipe, rng: np.random.Generator
+               ) -> list[CompletionPair]:
+    """The pairs of class `cls` from one plant's per-view clouds (world frame, target plant only): the views
+    with at least `min_partial_points` points of that class, in order, taken in groups of 8; at most
+    `pairs_per_plant` pairs, fewer when there are not enough such views."""
     partials = [p for p in (class_points(v, cls) for v in views) if len(p) >= recipe.min_partial_points]
-    if len(partials) < PARTIALS_PER_PAIR:
-        return None
-    partials = partials[:PARTIALS_PER_PAIR]
+    n = min(recipe.pairs_per_plant, len(partials) // PARTIALS_PER_PAIR)
+    return [make_pair(partials[g * PARTIALS_PER_PAIR:(g + 1) * PARTIALS_PER_PAIR], cls, recipe, rng)
+            for g in range(n)]
+
+
+def make_pair(partials: list[LabeledPoints], cls: str, recipe: CompletionRecipe, rng: np.random.Generator
+              ) -> CompletionPair:
+    """One pair from exactly 8 partial clouds of one class: the complete cloud is their concatenation,
+    voxel-downsampled and brought to `complete_points`; partials are FPS-downsampled to `partial_points`."""
+    if len(partials) != PARTIALS_PER_PAIR:
+        raise ValueError(f"a pair needs {PARTIALS_PER_PAIR} partials, got {len(partials)}")
     complete = downsample_complete(concatenate_points(partials), recipe)
     complete = resample_to_n(complete, recipe.complete_points, rng)
     lo, hi = complete.xyz.min(axis=0), complete.xyz.max(axis=0)

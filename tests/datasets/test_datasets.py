@@ -77,6 +77,18 @@ def test_whole_scenes_give_whole_pairs_only(tmp_path):
     assert set(c["class"].astype(str)) == {"whole"}
 
 
+def test_two_pairs_per_plant_use_disjoint_views(tmp_path):
+    cfg = DatasetConfig(width_px=160, height_px=90, kinds=("completion",),
+                        completion={"views_per_plant": 16, "pairs_per_plant": 2, "min_partial_points": 50,
+                                    "complete_points": 2048, "partial_points": 256, "classes": ("whole",)})
+    c = scene_shards(_scene([("coltsfoot", 1)], "whole"), cfg, str(tmp_path))["completion"]
+    assert len(c["class"]) == 2
+    a, b = c["partial"][0] - c["offset"][0], c["partial"][1] - c["offset"][1]
+    assert not np.allclose(a, b)
+    with pytest.raises(ValueError, match="at least 8"):
+        DatasetConfig(completion={"views_per_plant": 12, "pairs_per_plant": 2})
+
+
 def test_model_splits_are_disjoint_and_stratified():
     table = model_splits()
     train_models = {r.label for r in library_models("train")}

@@ -1,0 +1,163 @@
+"""`sempnbv train-completion` and `sempnbv eval-completion` (AdaPoinTr on completion.h5, paper Table I)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from sempnbv_cli.cli.common import ConfigOpt, SetOpt, console, out_console, progress_bar, user_errors
+from sempnbv_cli.config import CompletionTrainConfig, load_stage_config
+from sempnbv_cli.errors import InputError
+
+SECTION = "completion_train"
+CLASSES = ("whole", "leaf", "stem", "flower")
+
+DeviceOpt = Annotated[str, typer.Option(help="Torch device: cpu or cuda.")]
+ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (config: threads, default 1).")]
+
+
+def _train_hook(bar):
+    """Rich progress for training events (see sempnbv_cli.training.completion.Progress)."""
+    tasks: dict[str, int] = {}
+    state: dict = {}
+
+    def hook(event: str, **info) -> None:
+        if event == "epoch_start":
+            state["label"] = f"epoch {info['epoch']}/{info['epochs']}"
+            tasks["train"] = bar.add_task(state["label"], total=info["steps"])
+        elif event == "step":
+            bar.update(tasks["train"], advance=1, description=f"{state['label']} loss {info['loss']:.3f}")
+        elif event == "val_start":
+            tasks["val"] = bar.add_task("  validation", total=info["pairs"])
+        elif event == "val_step":
+            bar.advance(tasks["val"])
+        elif event == "epoch_end":
+            for k in ("train", "val"):
+                if k in tasks:
+                    bar.remove_task(tasks.pop(k))
+            m = info["metrics"]
+            val = f", val CD-l1 {m['val_cd_l1']:.3f}" if "val_cd_l1" in m else ""
+            bar.console.print(f"epoch {m['epoch']}: loss {m.get('train_total', float('nan')):.3f} (×1000), "
+                              f"lr {m['lr']:.2e}, {m['seconds']:.0f} s{val}", highlight=False)
+    return hook
+
+
+def train_completion(
+    ctx: typer.Context,
+    data: Annotated[Path, typer.Option(help="completion.h5 from gen-dataset.")],
+    model: Annotated[str | None, typer.Option(help="Model config: tiny (CPU, ≈1.8 M parameters) or paper "
+                                                   "(AdaPoinTr PCN, 32.5 M) (config: model).")] = None,
+    out: Annotated[Path, typer.Option(help="Run folder: best.pt, last.pt, history.json, manifest.")] = Path(
+        "runs/completion"),
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    epochs: Annotated[int | None, typer.Option(help="Epochs in total (config: epochs).")] = None,
+    batch_size: Annotated[int | None, typer.Option(help="Pairs per step (config: batch_size).")] = None,
+    lr: Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed (config: seed).")] = None,
+    threads: ThreadsOpt = None,
+    classes: Annotated[list[str] | None, typer.Option(
+        "--classes", help="Train on this pair class only, repeatable (an individual model) (config: classes).")] = None,
+    device: DeviceOpt = "cpu",
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")] = False,
+    init_from: Annotated[Path | None, typer.Option(
+        help="Initial weights: a sempnbv checkpoint or an official AdaPoinTr .pth ({'base_model': ...}).")] = None,
+    stop_after: Annotated[int | None, typer.Option(
+        help="Stop after this many epochs in this call (continue later with --resume).")] = None,
+) -> None:
+    """Train the AdaPoinTr completion model (PoinTr loss, AdamW, LR schedule, validation CD-l1, best.pt and
+    last.pt). Killed runs continue with --resume."""
+    with user_errors(ctx):
+        for c in classes or ():
+            if c not in CLASSES:
+                raise InputError(f"--classes {c!r}: expected one of {', '.join(CLASSES)}")
+        flags = {"model": model, "epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed,
+                 "threads": threads, "classes": tuple(classes) if classes else None}
+        cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_, flags)
+        from sempnbv_cli.training.completion import train_completion as run
+
+        with progress_bar() as bar:
+            res = run(cfg, data, out, device=device, resume=resume, init_from=init_from, stop_after=stop_after,
+                      progress=_train_hook(bar))
+        if res.best is not None and res.best_value is not None:
+            out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at epoch {res.best_epoch})")
+        out_console.print(f"last: {res.last} (epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps)")
+        out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
+
+
+def _individual(values: list[str] | None) -> dict[str, Path]:
+    """`CLASS=PATH` or `PATH` (class taken from a single-class training config) → {class: path}."""
+    out: dict[str, Path] = {}
+    for v in values or []:
+        head, sep, tail = v.partition("=")
+        if sep and head in CLASSES:
+            cls, path = head, Path(tail)
+        else:
+            from sempnbv_cli.training.checkpoint import load_checkpoint
+
+            path = Path(v)
+            trained = (load_checkpoint(path).get("train_config") or {}).get("classes") or []
+            if len(trained) != 1:
+                raise InputError(f"--individual {v}: the checkpoint was trained on classes {trained}; "
+                                 "say which class it is for with CLASS=PATH")
+            cls = trained[0]
+        if cls in out:
+            raise InputError(f"--individual: two checkpoints for class {cls}")
+        out[cls] = path
+    return out
+
+
+def eval_completion(
+    ctx: typer.Context,
+    data: Annotated[Path, typer.Option(help="completion.h5 from gen-dataset.")],
+    ckpt: Annotated[Path | None, typer.Option(help="Combined model checkpoint (best.pt), evaluated on every "
+                                                   "class.")] = None,
+    individual: Annotated[list[str] | None, typer.Option(
+        help="Per-class model, repeatable: CLASS=PATH, or PATH of a run trained with one --classes.")] = None,
+    out: Annotated[Path | None, typer.Option(help="Output folder for table1.json / table1.md "
+                                                  "(default: eval/ beside the checkpoint).")] = None,
+    split: Annotated[str, typer.Option(help="Split to evaluate: test, val or train.")] = "test",
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    threads: ThreadsOpt = None,
+    seed: Annotated[int | None, typer.Option(help="Seed of the input upsampling (config: seed).")] = None,
+    device: DeviceOpt = "cpu",
+    max_pairs: Annotated[int | None, typer.Option(help="Evaluate at most this many pairs per class.")] = None,
+    baseline: Annotated[bool, typer.Option(help="Also evaluate the trivial baseline (input upsampled).")] = True,
+) -> None:
+    """Evaluate completion checkpoints like the paper's Table I: F-Score@1 cm, CD-l1 and CD-l2 (×1000) per
+    class on the test split, beside a trivial baseline and the paper's values."""
+    with user_errors(ctx):
+        if split not in ("train", "val", "test"):
+            raise InputError(f"--split {split!r}: expected train, val or test")
+        cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_, {"threads": threads, "seed": seed})
+        per_class = _individual(individual)
+        if ckpt is None and not per_class:
+            raise InputError("give --ckpt (a combined model) and/or --individual CLASS=PATH")
+        first = ckpt if ckpt is not None else next(iter(per_class.values()))
+        out_dir = out if out is not None else Path(first).parent / "eval"
+        from sempnbv_cli.io.manifest import RunRecord
+        from sempnbv_cli.training.evaluate import evaluate_completion, write_table
+
+        record = RunRecord(out_dir, "completion_eval", {SECTION: cfg}, cfg.seed)
+        for p in [data, *([ckpt] if ckpt is not None else []), *per_class.values()]:
+            record.add_input(p)
+        with progress_bar() as bar:
+            task = bar.add_task(f"evaluating {split}", total=None)
+
+            def hook(event: str, **info) -> None:
+                if event == "start":
+                    bar.update(task, total=info["total"])
+                elif event == "pair":
+                    bar.advance(task)
+
+            result = evaluate_completion(data, ckpt, per_class, split=split, device=device, threads=cfg.threads,
+                                         seed=cfg.seed, baseline=baseline, max_pairs=max_pairs, progress=hook)
+        js, md = write_table(result, out_dir)
+        record.add_output(js)
+        record.add_output(md)
+        record.finish(rows={k: v.get("overall") for k, v in result["rows"].items()})
+        console.print(md.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
+        out_console.print(f"table: {md}; json: {js}")

@@ -1,0 +1,286 @@
+"""`sempnbv train-completion`: AdaPoinTr training on completion.h5 (reference/completion.md §5, §6, §8).
+
+Loss: the model's PoinTr loss (CD-L1 of coarse and dense outputs + 0.5 × denoising CD-L1), optionally on a
+random subset of `chamfer_subsample` points of GT and dense prediction. AdamW without decay on biases and
+1-D parameters, gradient-norm clipping, a per-step LR schedule (`schedules.lr_factor`). Validation every
+`val_every` epochs: mean per-pair CD-l1 (×1000, PoinTr scale) of the dense output against all GT points of
+the val split (partial 0, as upstream `validate`). Every epoch writes `last.pt`; the best val CD-l1 also
+`best.pt` (`checkpoint.py` has the format); `history.json` lists the per-epoch metrics.
+
+Determinism: everything random is drawn from the seed: model init from (seed), the epoch's pair order from
+(seed, epoch), each pair's partial / upsampling / mirroring from (seed, epoch, row) (`sample_rng`), and the
+model's own randomness (denoising jitter) and the Chamfer subsets from (seed, step), re-seeded before every
+step inside `torch.random.fork_rng` (the caller's global RNG state is left as it was). So a run resumed
+from `last.pt` takes the same steps as an uninterrupted one, whatever the DataLoader worker count.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from sempnbv_cli.config.training import CompletionTrainConfig
+from sempnbv_cli.datasets.torch_completion import CompletionH5Dataset
+from sempnbv_cli.errors import ConfigError, InputError
+from sempnbv_cli.io.atomic import write_json
+from sempnbv_cli.io.manifest import RunRecord
+from sempnbv_cli.training.checkpoint import (
+    extract_state_dict,
+    load_checkpoint,
+    load_weights,
+    model_config_from_plain,
+    plain,
+    save_checkpoint,
+    torch_load,
+)
+from sempnbv_cli.training.schedules import bn_momentum, make_scheduler, param_groups, set_bn_momentum
+
+#: Config fields a resumed run may change; any other difference is refused.
+RESUME_MAY_CHANGE = ("epochs", "val_every", "val_max_pairs", "threads", "workers")
+#: Progress callback: progress(event, **info), events epoch_start(epoch, steps), step(loss, lr),
+#: val_start(pairs), val_step(), epoch_end(metrics).
+Progress = Callable[..., None]
+
+
+@dataclass
+class TrainResult:
+    """Where a training run left its outputs, and its summary."""
+
+    out_dir: Path
+    last: Path
+    best: Path | None
+    epochs_done: int
+    steps: int
+    best_metric: str
+    best_value: float | None
+    best_epoch: int | None
+    history: list[dict] = field(default_factory=list)
+
+
+def derive_seed(*parts: int) -> int:
+    """A 63-bit seed from integer parts (SeedSequence hashing: independent streams per tuple)."""
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def resolve_device(device: str) -> torch.device:
+    """`cpu` or `cuda[:k]`; an InputError when CUDA is asked for but unavailable."""
+    if device not in ("cpu",) and not device.startswith("cuda"):
+        raise InputError(f"--device {device!r}: expected cpu or cuda")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise InputError(f"--device {device}: this torch build or machine has no CUDA device")
+    return torch.device(device)
+
+
+def with_dense(out: Any, dense: torch.Tensor) -> Any:
+    """A copy of a CompletionOutput with its `dense` field replaced (dataclass or NamedTuple)."""
+    if dataclasses.is_dataclass(out):
+        return dataclasses.replace(out, dense=dense)
+    return out._replace(dense=dense)
+
+
+def build_model(model_config: Any, seed: int) -> torch.nn.Module:
+    """The completion model of `model_config`, initialised from `seed` without touching global RNG state."""
+    from sempnbv_cli.models.completion import build_completion_model
+
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(derive_seed(seed, 0))
+        return build_completion_model(model_config)
+
+
+def subsample(x: torch.Tensor, k: int | None, generator: torch.Generator) -> torch.Tensor:
+    """x (B,N,3) → (B,k,3): the same random k of N points for every batch item (unchanged if k ≥ N)."""
+    n = x.shape[1]
+    if k is None or k >= n:
+        return x
+    idx = torch.randperm(n, generator=generator)[:k].to(x.device)
+    return x[:, idx]
+
+
+def validate(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.device, batch_size: int,
+             progress: Progress | None = None) -> float:
+    """Mean over pairs of CD-l1 (×1000) between the dense output (B,16384,3) and all GT points; eval mode."""
+    from sempnbv_cli.geometry.chamfer import chamfer_l1
+
+    was_training = model.training
+    model.eval()
+    values = []
+    try:
+        with torch.no_grad():
+            for batch in DataLoader(ds, batch_size=batch_size, shuffle=False):
+                dense = model(batch["partial"].to(device)).dense.float().cpu().numpy()
+                gt = batch["complete"].numpy()
+                for b in range(len(dense)):
+                    values.append(float(chamfer_l1(dense[b], gt[b], ignore_zeros=True)))
+                    if progress is not None:
+                        progress("val_step")
+    finally:
+        model.train(was_training)
+    return float(np.mean(values)) if values else math.nan
+
+
+def _check_resume(ckpt: dict, cfg: CompletionTrainConfig, path: Path) -> None:
+    old = ckpt.get("train_config") or {}
+    new = cfg.model_dump(mode="json")
+    diff = [f"{k} ({old.get(k)!r} → {v!r})" for k, v in new.items() if k not in RESUME_MAY_CHANGE and old.get(k) != v]
+    if diff:
+        raise ConfigError(f"{path}: --resume with a config that differs from the run's in {', '.join(diff)}; "
+                          f"only {', '.join(RESUME_MAY_CHANGE)} may change (or use another --out)")
+
+
+def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Path, device: str = "cpu",
+                     resume: bool = False, init_from: str | Path | None = None, stop_after: int | None = None,
+                     model_config: Any = None, progress: Progress | None = None) -> TrainResult:
+    """Train the completion model of `cfg.model` on the train split of `data` (completion.h5) into `out`.
+
+    `resume`: continue from `out/last.pt` (same config except RESUME_MAY_CHANGE). `init_from`: initial weights
+    from a sempnbv checkpoint or an official AdaPoinTr one ({"base_model": state_dict}, `module.` stripped;
+    ignored when resuming). `stop_after`: end after this many epochs in this call (resume later).
+    `model_config`: an AdaPoinTrConfig to use instead of COMPLETION_CONFIGS[cfg.model] (tests, experiments).
+    Writes last.pt, best.pt, history.json, resolved_config.yaml and manifest.json."""
+    from sempnbv_cli.models.completion import COMPLETION_CONFIGS
+
+    data, out = Path(data), Path(out)
+    dev = resolve_device(device)
+    last_path, best_path = out / "last.pt", out / "best.pt"
+    if not resume and last_path.exists():
+        raise InputError(f"{out}: already holds a training run (last.pt); pass --resume to continue it or "
+                         "choose another --out")
+    if resume and not last_path.exists():
+        raise InputError(f"{last_path}: checkpoint not found, nothing to resume (drop --resume to start)")
+    train_ds = CompletionH5Dataset(data, "train", cfg.classes, train=True, seed=cfg.seed, mirror=cfg.mirror)
+    if len(train_ds) == 0:
+        raise InputError(f"{data}: the train split has no pairs of class(es) {', '.join(cfg.classes)}")
+    val_ds = CompletionH5Dataset(data, "val", cfg.classes, train=False, seed=cfg.seed, max_pairs=cfg.val_max_pairs)
+    ckpt = load_checkpoint(last_path) if resume else None
+    if ckpt is not None:
+        _check_resume(ckpt, cfg, last_path)
+        mcfg = model_config_from_plain(ckpt["model_config"], str(last_path))
+    else:
+        mcfg = model_config if model_config is not None else COMPLETION_CONFIGS[cfg.model]
+
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(cfg.threads)
+    record = RunRecord(out, "completion_train", cfg, cfg.seed)
+    record.add_input(data)
+    try:
+        model = build_model(mcfg, cfg.seed)
+        if init_from is not None and ckpt is None:
+            record.add_input(init_from)
+            load_weights(model, extract_state_dict(torch_load(init_from), str(init_from)), str(init_from))
+        model.to(dev)
+        spe = math.ceil(len(train_ds) / cfg.batch_size)
+        opt = torch.optim.AdamW(param_groups(model, cfg.weight_decay), lr=cfg.lr)
+        sched = make_scheduler(opt, cfg.schedule, spe, cfg.epochs, cfg.warmup_epochs, cfg.min_lr_ratio)
+        start_epoch, step, history = 0, 0, []
+        best = {"metric": "val_cd_l1" if len(val_ds) else "train_total", "value": None, "epoch": None}
+        if ckpt is not None:
+            load_weights(model, ckpt["model_state"], str(last_path))
+            opt.load_state_dict(ckpt["optimizer"])
+            sched.load_state_dict(ckpt["scheduler"])
+            start_epoch, step = int(ckpt["epoch"]), int(ckpt["step"])
+            history, best = list(ckpt.get("history", [])), dict(ckpt.get("best", best))
+        end_epoch = cfg.epochs if stop_after is None else min(cfg.epochs, start_epoch + stop_after)
+        cuda_devices = [dev.index or 0] if dev.type == "cuda" else []
+        with torch.random.fork_rng(devices=cuda_devices):
+            if ckpt is not None and isinstance(ckpt.get("rng", {}).get("torch"), torch.Tensor):
+                torch.set_rng_state(ckpt["rng"]["torch"])
+            for epoch in range(start_epoch, end_epoch):
+                metrics, step = _train_epoch(model, train_ds, opt, sched, cfg, epoch, step, spe, dev, progress)
+                if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == cfg.epochs:
+                    if len(val_ds):
+                        if progress is not None:
+                            progress("val_start", pairs=len(val_ds))
+                        metrics["val_cd_l1"] = validate(model, val_ds, dev, cfg.batch_size, progress)
+                    value = metrics.get(best["metric"])
+                    improved = value is not None and math.isfinite(value) and (
+                        best["value"] is None or value < best["value"])
+                    if improved:
+                        best = {"metric": best["metric"], "value": value, "epoch": epoch + 1}
+                else:
+                    improved = False
+                history.append(metrics)
+                payload = {
+                    "model_name": cfg.model, "model_config": plain(mcfg), "model_state": model.state_dict(),
+                    "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch + 1,
+                    "step": step, "train_config": cfg.model_dump(mode="json"),
+                    "rng": {"seed": cfg.seed, "torch": torch.get_rng_state()}, "metrics": metrics,
+                    "best": best, "history": history,
+                    "init_from": str(init_from) if init_from is not None else (ckpt or {}).get("init_from"),
+                }
+                save_checkpoint(last_path, payload)
+                if improved:
+                    save_checkpoint(best_path, payload)
+                write_json(out / "history.json", history)
+                if progress is not None:
+                    progress("epoch_end", metrics=metrics)
+        for p in (last_path, best_path, out / "history.json"):
+            if p.exists():
+                record.add_output(p)
+        epochs_done = history[-1]["epoch"] if history else start_epoch
+        n_params = sum(p.numel() for p in model.parameters())
+        record.finish(model=cfg.model, model_config=plain(mcfg), parameters=n_params, device=str(dev),
+                      epochs_done=epochs_done, steps=step, best=best,
+                      resumed_from_epoch=start_epoch if resume else None, train_pairs=len(train_ds),
+                      val_pairs=len(val_ds))
+    finally:
+        torch.set_num_threads(old_threads)
+    return TrainResult(out, last_path, best_path if best_path.exists() else None, epochs_done, step,
+                       best["metric"], best["value"], best["epoch"], history)
+
+
+def _train_epoch(model: torch.nn.Module, ds: CompletionH5Dataset, opt: torch.optim.Optimizer,
+                 sched: torch.optim.lr_scheduler.LambdaLR, cfg: CompletionTrainConfig, epoch: int, step: int,
+                 steps_per_epoch: int, dev: torch.device, progress: Progress | None) -> tuple[dict, int]:
+    """One epoch of optimiser steps; returns (metrics with mean losses ×1000, the new step count)."""
+    model.train()
+    if cfg.schedule == "pointr":
+        set_bn_momentum(model, bn_momentum(epoch))
+    ds.set_epoch(epoch)
+    order = torch.randperm(len(ds), generator=torch.Generator().manual_seed(derive_seed(cfg.seed, 1, epoch)))
+    loader = DataLoader(ds, batch_size=cfg.batch_size, sampler=order.tolist(), num_workers=cfg.workers)
+    if progress is not None:
+        progress("epoch_start", epoch=epoch + 1, epochs=cfg.epochs, steps=steps_per_epoch)
+    sums: dict[str, float] = {}
+    n_batches, t0 = 0, time.perf_counter()
+    lr = opt.param_groups[0]["lr"]
+    for batch in loader:
+        torch.manual_seed(derive_seed(cfg.seed, 2, step))
+        gen = torch.Generator().manual_seed(derive_seed(cfg.seed, 3, step))
+        partial = batch["partial"].to(dev)
+        gt = batch["complete"].to(dev)
+        out = model(partial)
+        if cfg.chamfer_subsample is not None:
+            out = with_dense(out, subsample(out.dense, cfg.chamfer_subsample, gen))
+            gt = subsample(gt, cfg.chamfer_subsample, gen)
+        losses = model.loss(out, gt)
+        total = losses["total"]
+        total_value = float(total.detach())
+        if not math.isfinite(total_value):
+            raise ConfigError(f"training diverged at epoch {epoch + 1}, step {step + 1}: loss {total_value} "
+                               "(lower lr, or check the data's scale: metres, plant near the origin)")
+        opt.zero_grad(set_to_none=True)
+        total.backward()
+        if cfg.clip_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.clip_grad_norm)
+        lr = opt.param_groups[0]["lr"]
+        opt.step()
+        sched.step()
+        step += 1
+        n_batches += 1
+        for k, v in losses.items():
+            sums[k] = sums.get(k, 0.0) + 1000.0 * float(v.detach() if isinstance(v, torch.Tensor) else v)
+        if progress is not None:
+            progress("step", loss=1000.0 * total_value, lr=lr)
+    metrics = {"epoch": epoch + 1, "step": step, "lr": lr, "seconds": round(time.perf_counter() - t0, 3),
+               "pairs_per_s": round(len(ds) / max(time.perf_counter() - t0, 1e-9), 3)}
+    metrics.update({f"train_{k}": v / max(n_batches, 1) for k, v in sums.items()})
+    return metrics, step
