@@ -8,8 +8,12 @@ TORCH_SPEC ?= torch==2.13.0
 SUDO := $(shell [ "$$(id -u)" -eq 0 ] || echo sudo)
 STAMP := $(VENV)/.installed
 DEMO_OUT ?= runs/demo
+# Where `make train-default` builds the quick dataset and trains the shipped completion model.
+DEFAULT_DATA ?= runs/quick_dataset
+DEFAULT_RUN ?= runs/completion_default
+DEFAULT_MODEL ?= data/models/completion_tiny.pt
 
-.PHONY: setup demo test test-all bench lint clean
+.PHONY: setup demo test test-all bench lint clean train-default
 
 setup: $(STAMP)
 
@@ -47,6 +51,16 @@ bench: setup
 	$(BIN)/python bench/bench_render.py
 	$(BIN)/python bench/bench_datasets.py
 	$(BIN)/python bench/bench_completion.py
+
+# The shipped completion model: quick dataset (≈ 20 min on 2 cores), tiny AdaPoinTr (≈ 30 min), export, Table I.
+# Every step resumes where a killed run stopped.
+train-default: setup
+	$(BIN)/sempnbv gen-dataset --config configs/quick.yaml --only completion --out $(DEFAULT_DATA)
+	$(BIN)/sempnbv train-completion --config configs/quick.yaml --data $(DEFAULT_DATA)/completion.h5 \
+		--out $(DEFAULT_RUN) $$([ -f $(DEFAULT_RUN)/last.pt ] && echo --resume)
+	$(BIN)/sempnbv export-completion $(DEFAULT_RUN)/best.pt $(DEFAULT_MODEL)
+	$(BIN)/sempnbv eval-completion --config configs/quick.yaml --data $(DEFAULT_DATA)/completion.h5 \
+		--ckpt $(DEFAULT_MODEL) --out $(dir $(DEFAULT_MODEL))completion_tiny_eval
 
 lint: setup
 	$(BIN)/ruff check sempnbv_cli tests bench tools

@@ -33,3 +33,12 @@ completion_train:
   val_max_pairs: 8
   threads: 1
   seed: 0
+nbv:
+  # seconds: 3-view episodes at 160 × 90 with sparse ground-truth samples, one seed
+  planners: [even:11, whole, semp]
+  views: 3
+  seeds: 1
+  width_px: 160
+  height_px: 90
+  gt_points_per_m2: 5.0e5
+  threads: 1

@@ -36,3 +36,13 @@ completion_train:
   threads: 1
   seed: 0
   chamfer_subsample: null
+nbv:
+  # §IV–V: 12 test plants × 8 images, top-down first; 3 seeds per plant (target yaw and neighbours re-rolled),
+  # the camera at 640 × 360 (Raspberry Pi Camera 3 Wide), GT depth truncated at 1.5 m, 1 mm fusion.
+  planners: [even:11, whole, semp]
+  views: 8
+  seeds: 3
+  width_px: 640
+  height_px: 360
+  gt_points_per_m2: 2.0e6
+  threads: 1

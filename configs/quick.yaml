@@ -43,3 +43,14 @@ completion_train:
   threads: 1
   seed: 0
   chamfer_subsample: 8192
+nbv:
+  # `make demo` (even:11, whole and semp on the 12 test plants, one seed) takes ≈ 10 CPU-minutes, i.e. ≈ 5 min
+  # on 2 free cores (bench/results/nbv.json): 480 × 270 like the quick dataset (same field of view), ground
+  # truth sampled at 2 points/mm². More seeds: --seeds N (each re-rolls the target's yaw and neighbours).
+  planners: [even:11, whole, semp]
+  views: 8
+  seeds: 1
+  width_px: 480
+  height_px: 270
+  gt_points_per_m2: 2.0e6
+  threads: 1

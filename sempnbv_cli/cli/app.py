@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from sempnbv_cli import __version__
-from sempnbv_cli.cli import completion, datasets, plants, scenes
+from sempnbv_cli.cli import completion, datasets, nbv, plants, scenes
 
 app = typer.Typer(
     name="sempnbv",
@@ -42,6 +42,9 @@ app.command("gen-scenes")(scenes.gen_scenes)
 app.command("gen-dataset")(datasets.gen_dataset)
 app.command("train-completion")(completion.train_completion)
 app.command("eval-completion")(completion.eval_completion)
+app.command("run-nbv")(nbv.run_nbv)
+app.command("compare")(nbv.compare)
+app.command("export-completion")(completion.export_completion)
 
 
 def main() -> None:

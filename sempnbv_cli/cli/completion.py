@@ -161,3 +161,17 @@ def eval_completion(
         record.finish(rows={k: v.get("overall") for k, v in result["rows"].items()})
         console.print(md.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
         out_console.print(f"table: {md}; json: {js}")
+
+
+def export_completion(
+    ctx: typer.Context,
+    src: Annotated[Path, typer.Argument(help="Training checkpoint (best.pt or last.pt).")],
+    dst: Annotated[Path, typer.Argument(help="Inference checkpoint to write, e.g. data/models/completion_tiny.pt.")],
+) -> None:
+    """Write an inference-only copy of a training checkpoint (no optimiser, scheduler or RNG state): the file
+    to ship or to pass to `run-nbv --ckpt`."""
+    with user_errors(ctx):
+        from sempnbv_cli.training.checkpoint import export_weights
+
+        path = export_weights(src, dst)
+        out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")

@@ -4,6 +4,7 @@ from sempnbv_cli.geometry.backproject import backproject_depth, project_points
 from sempnbv_cli.geometry.chamfer import chamfer_l1, chamfer_l1_loss, chamfer_l2, f_score
 from sempnbv_cli.geometry.fps import farthest_point_sampling
 from sempnbv_cli.geometry.ground import ground_plane_mesh
+from sempnbv_cli.geometry.hpr import hidden_point_removal
 from sempnbv_cli.geometry.pointsets import (
     concatenate_points,
     select_instance,
@@ -39,4 +40,5 @@ __all__ = [
     "sample_surface_density", "select_instance", "select_points", "select_semantic", "unique_voxel_keys",
     "upsample_points", "voxel_downsample", "voxel_indices", "voxel_keys",
     "chamfer_l1", "chamfer_l1_loss", "chamfer_l2", "f_score",
+    "hidden_point_removal",
 ]

@@ -105,6 +105,22 @@ def subsample(x: torch.Tensor, k: int | None, generator: torch.Generator) -> tor
     return x[:, idx]
 
 
+#: Training pairs (fixed partial, no augmentation) over which the head BatchNorm statistics are re-estimated
+#: after every epoch: its input features have a variance of ≈ 1e-8 (metres), so running averages lag far behind
+#: the weights on short CPU runs and eval-mode outputs degrade (see AdaPoinTr.recalibrate_batchnorm).
+BN_CALIBRATION_PAIRS = 64
+
+
+def recalibrate(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.device, batch_size: int,
+                seed: int) -> None:
+    """Re-estimate the head BatchNorm statistics on `ds` (before validation and before checkpoints are saved,
+    so best.pt / last.pt carry statistics that match their weights)."""
+    if len(ds) == 0 or not hasattr(model, "recalibrate_batchnorm"):
+        return
+    batches = (b["partial"].to(device) for b in DataLoader(ds, batch_size=batch_size, shuffle=False))
+    model.recalibrate_batchnorm(batches, generator=torch.Generator().manual_seed(seed))
+
+
 def validate(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.device, batch_size: int,
              progress: Progress | None = None) -> float:
     """Mean over pairs of CD-l1 (×1000) between the dense output (B,16384,3) and all GT points; eval mode."""
@@ -160,6 +176,8 @@ def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Pa
     if len(train_ds) == 0:
         raise InputError(f"{data}: the train split has no pairs of class(es) {', '.join(cfg.classes)}")
     val_ds = CompletionH5Dataset(data, "val", cfg.classes, train=False, seed=cfg.seed, max_pairs=cfg.val_max_pairs)
+    calib_ds = CompletionH5Dataset(data, "train", cfg.classes, train=False, seed=cfg.seed,
+                                   max_pairs=BN_CALIBRATION_PAIRS)
     ckpt = load_checkpoint(last_path) if resume else None
     if ckpt is not None:
         _check_resume(ckpt, cfg, last_path)
@@ -195,6 +213,7 @@ def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Pa
                 torch.set_rng_state(ckpt["rng"]["torch"])
             for epoch in range(start_epoch, end_epoch):
                 metrics, step = _train_epoch(model, train_ds, opt, sched, cfg, epoch, step, spe, dev, progress)
+                recalibrate(model, calib_ds, dev, cfg.batch_size, derive_seed(cfg.seed, 4, epoch))
                 if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == cfg.epochs:
                     if len(val_ds):
                         if progress is not None:
@@ -253,11 +272,11 @@ def _train_epoch(model: torch.nn.Module, ds: CompletionH5Dataset, opt: torch.opt
     n_batches, t0 = 0, time.perf_counter()
     lr = opt.param_groups[0]["lr"]
     for batch in loader:
-        torch.manual_seed(derive_seed(cfg.seed, 2, step))
+        jitter_gen = torch.Generator().manual_seed(derive_seed(cfg.seed, 2, step))
         gen = torch.Generator().manual_seed(derive_seed(cfg.seed, 3, step))
         partial = batch["partial"].to(dev)
         gt = batch["complete"].to(dev)
-        out = model(partial)
+        out = model(partial, generator=jitter_gen)
         if cfg.chamfer_subsample is not None:
             out = with_dense(out, subsample(out.dense, cfg.chamfer_subsample, gen))
             gt = subsample(gt, cfg.chamfer_subsample, gen)

@@ -21,7 +21,7 @@ from sempnbv_cli.training.checkpoint import (
     model_config_from_plain,
     torch_load,
 )
-from sempnbv_cli.training.completion import build_model, train_completion
+from sempnbv_cli.training.completion import build_model, derive_seed, train_completion
 from sempnbv_cli.training.schedules import lr_factor, param_groups
 
 torch.set_num_threads(1)
@@ -202,3 +202,31 @@ def test_schedules_and_weight_decay_groups():
     with pytest.raises(ConfigError, match="duplicates"):
         load_stage_config(CompletionTrainConfig, "completion_train", None, ["classes=[leaf, leaf]"])
     assert pickle.loads(pickle.dumps(CompletionTrainConfig())) == CompletionTrainConfig()
+
+
+def test_checkpoint_batchnorm_statistics_match_the_saved_weights(one_epoch, data):
+    """The head BatchNorm is re-estimated before saving: its running mean/var equal the batch statistics of
+    the (training-mode) head features on the calibration pairs under the saved weights."""
+    from torch.utils.data import DataLoader
+
+    from sempnbv_cli.datasets.torch_completion import CompletionH5Dataset
+
+    out, _ = one_epoch
+    ck = load_checkpoint(out / "last.pt")
+    model = build_model(model_config_from_plain(ck["model_config"]), 0)
+    load_weights(model, ck["model_state"])
+    bn = model.increase_dim[1]
+    feats = []
+    hook = model.increase_dim[0].register_forward_hook(lambda m, i, o: feats.append(o.detach()))
+    model.train()
+    cfg = CompletionTrainConfig(epochs=1, **FAST)
+    ds = CompletionH5Dataset(data, "train", cfg.classes, train=False, seed=cfg.seed)
+    gen = torch.Generator().manual_seed(derive_seed(cfg.seed, 4, 0))
+    with torch.no_grad():
+        for b in DataLoader(ds, batch_size=cfg.batch_size, shuffle=False):
+            model(b["partial"], generator=gen)
+    hook.remove()
+    # per-channel statistics over (batch, position), then averaged over the calibration batches (momentum None)
+    means = torch.stack([f.mean(dim=(0, 2)) for f in feats])
+    assert torch.allclose(ck["model_state"]["increase_dim.1.running_mean"], means.mean(0), rtol=1e-3, atol=1e-9)
+    assert bn.momentum is not None

@@ -20,9 +20,9 @@ prefix of one deterministic FPS run over the input, so that run happens once.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import torch
 from torch import nn
@@ -107,9 +107,11 @@ class PCTransformer(nn.Module):
         """Query features (B, Q', C) scaled by their ranking scores (B, Q', 1) (``query_ranking_grad``)."""
         return q * gate
 
-    def forward(self, xyz: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, int]:
+    def forward(self, xyz: torch.Tensor, generator: torch.Generator | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor, int]:
         """xyz (B, N, 3) → decoded query features (B, Q', C), query centres (B, Q', 3) and the number of
-        trailing denoising queries (Q' = num_query + that number; 0 in eval mode)."""
+        trailing denoising queries (Q' = num_query + that number; 0 in eval mode). `generator` draws the
+        denoising jitter; it is required in training mode and unused in eval mode."""
         c = self.config
         batch = xyz.shape[0]
         fps_idx = furthest_point_sample(xyz, c.fps_count, skip_near_origin=c.fps_skip_near_origin)
@@ -127,7 +129,10 @@ class PCTransformer(nn.Module):
 
         denoise_length = 0
         if self.training:
-            noisy = jitter_points(input_fps[:, :c.num_denoise], c.denoise_noise_std_m, c.denoise_noise_clip_m)
+            if generator is None:
+                raise ValueError("training-mode forward needs a torch.Generator for the denoising jitter")
+            noisy = jitter_points(input_fps[:, :c.num_denoise], c.denoise_noise_std_m, c.denoise_noise_clip_m,
+                                  generator)
             coarse = torch.cat([coarse, noisy], dim=1)
             denoise_length = c.num_denoise
             if gate is not None:
@@ -146,11 +151,17 @@ class AdaPoinTr(nn.Module):
     upstream (only ``base_model`` is re-initialised).
 
     ``forward`` maps a partial cloud (B, N, 3) in metres to a :class:`CompletionOutput`; in training mode it
-    also returns the denoising outputs used by :meth:`loss`."""
+    also returns the denoising outputs used by :meth:`loss`.
 
-    def __init__(self, config: AdaPoinTrConfig):
+    The denoising jitter (training mode only) never touches torch's global RNG: it comes from the
+    ``generator`` passed to :meth:`forward` or, without one, from the model's own CPU generator
+    ``denoise_generator`` (seeded with `denoise_seed` at construction, advancing with every training-mode
+    forward). Training loops that must resume bit-exactly pass a generator derived from (seed, step)."""
+
+    def __init__(self, config: AdaPoinTrConfig, denoise_seed: int = 0):
         super().__init__()
         self.config = config
+        self.denoise_generator = torch.Generator().manual_seed(denoise_seed)
         dim = config.decoder_dim
         self.base_model = PCTransformer(config)
         self.decode_head = SimpleRebuildFCLayer(dim * 2, step=config.points_per_query,
@@ -161,8 +172,9 @@ class AdaPoinTr(nn.Module):
                                           nn.Conv1d(config.head_global_dim, config.head_global_dim, 1))
         self.reduce_map = nn.Linear(dim + config.head_global_dim + 3, dim)
 
-    def forward(self, xyz: torch.Tensor) -> CompletionOutput:
-        """xyz (B, N, 3) float metres, N ≥ ``config.fps_count`` → :class:`CompletionOutput`."""
+    def forward(self, xyz: torch.Tensor, generator: torch.Generator | None = None) -> CompletionOutput:
+        """xyz (B, N, 3) float metres, N ≥ ``config.fps_count`` → :class:`CompletionOutput`. `generator`
+        (any device) draws the training-mode denoising jitter; None uses ``self.denoise_generator``."""
         c = self.config
         if xyz.ndim != 3 or xyz.shape[-1] != 3:
             raise ValueError(f"xyz must have shape (B, N, 3), got {tuple(xyz.shape)}")
@@ -170,7 +182,8 @@ class AdaPoinTr(nn.Module):
             raise ValueError(f"the {c.num_query}-query model needs at least {max(c.fps_count, c.grouper_k)} "
                              f"input points, got {xyz.shape[1]}")
         xyz = xyz.to(self.reduce_map.weight.dtype)
-        q, centres, denoise_length = self.base_model(xyz)
+        q, centres, denoise_length = self.base_model(xyz, generator if generator is not None
+                                                     else self.denoise_generator)
         batch, n_queries, _ = q.shape
         head_global = self.increase_dim(q.transpose(1, 2)).amax(dim=2)                     # (B, G)
         rebuild = torch.cat([head_global[:, None].expand(-1, n_queries, -1), q, centres], dim=-1)
@@ -181,6 +194,29 @@ class AdaPoinTr(nn.Module):
             return CompletionOutput(centres, dense, None, None)
         return CompletionOutput(centres[:, :n_normal], dense, centres[:, n_normal:],
                                 points[:, n_normal:].reshape(batch, -1, 3))
+
+    def recalibrate_batchnorm(self, partials: Iterable[torch.Tensor], generator: torch.Generator | None = None
+                              ) -> None:
+        """Re-estimate the head BatchNorm's running statistics as the plain average over training-mode passes
+        on `partials` (each (B, N, 3), metres), without gradient; the mode and momentum are restored.
+
+        Why: the head's BatchNorm sees features whose variance is tiny (≈ 1e-8 for plant clouds in metres),
+        so after a short or fast training run the running averages (initial variance 1, momentum 0.1; or
+        upstream's 0.9 early on, one step behind) differ from the current features by more than their
+        spread, and eval-mode outputs degrade badly until the statistics are re-estimated."""
+        bn = self.increase_dim[1]
+        was_training, momentum = self.training, bn.momentum
+        generator = generator if generator is not None else torch.Generator().manual_seed(0)
+        bn.reset_running_stats()
+        bn.momentum = None
+        self.train()
+        try:
+            with torch.no_grad():
+                for xyz in partials:
+                    self(xyz.to(self.reduce_map.weight.device), generator=generator)
+        finally:
+            bn.momentum = momentum
+            self.train(was_training)
 
     def loss(self, out: CompletionOutput, gt: torch.Tensor) -> dict[str, torch.Tensor]:
         """Upstream ``get_loss``, CD-l1 in metres without × 1000; gt (B, M, 3), M ≥ ``points_per_query``.
@@ -204,35 +240,31 @@ class AdaPoinTr(nn.Module):
         return {"coarse": coarse, "dense": dense, "denoise": denoise, "total": coarse + dense + 0.5 * denoise}
 
 
-def build_completion_model(config: str | AdaPoinTrConfig) -> AdaPoinTr:
+def build_completion_model(config: str | AdaPoinTrConfig, denoise_seed: int = 0) -> AdaPoinTr:
     """An untrained :class:`AdaPoinTr` from a config name (``"tiny"``, ``"paper"``) or an
-    :class:`AdaPoinTrConfig`."""
+    :class:`AdaPoinTrConfig`; weights come from torch's global RNG (seed it, or fork it, to reproduce)."""
     if isinstance(config, str):
         if config not in COMPLETION_CONFIGS:
             raise ValueError(f"unknown completion config {config!r}; choose one of {sorted(COMPLETION_CONFIGS)}")
         config = COMPLETION_CONFIGS[config]
     if not isinstance(config, AdaPoinTrConfig):
         raise TypeError(f"config must be a name or an AdaPoinTrConfig, got {type(config).__name__}")
-    return AdaPoinTr(config)
+    return AdaPoinTr(config, denoise_seed=denoise_seed)
 
 
-def load_official_checkpoint(model: AdaPoinTr, checkpoint: str | Path | Mapping[str, torch.Tensor]) -> None:
-    """Load an official PoinTr/AdaPoinTr checkpoint (a path to ``ckpt-*.pth``, the loaded dict, or a bare
-    state dict) into model, strictly. Accepts the ``'base_model'`` or ``'model'`` entry and strips
-    DataParallel's ``module.`` prefix, as upstream ``load_model``. Shapes match only under the ``paper``
-    config (or one with the checkpoint's sizes); the model should then run with ``query_ranking_grad=False``
-    and ``fps_skip_near_origin=True`` to reproduce upstream outputs."""
-    if isinstance(checkpoint, str | Path):
-        checkpoint = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    state = checkpoint
-    for key in ("base_model", "model"):
-        if isinstance(checkpoint, Mapping) and key in checkpoint and isinstance(checkpoint[key], Mapping):
-            state = checkpoint[key]
-            break
-    state = {(k[len("module."):] if k.startswith("module.") else k): v for k, v in state.items()}
-    expected = model.state_dict()
-    mismatched = [f"{k}: checkpoint {tuple(v.shape)} vs model {tuple(expected[k].shape)}"
-                  for k, v in state.items() if k in expected and tuple(v.shape) != tuple(expected[k].shape)]
-    if mismatched:
-        raise ValueError("checkpoint does not fit this model config (shape mismatch): " + "; ".join(mismatched[:10]))
-    model.load_state_dict(state, strict=True)
+def load_official_checkpoint(model: AdaPoinTr, checkpoint: str | Path | Mapping[str, Any]) -> None:
+    """Load an official PoinTr/AdaPoinTr checkpoint into model, strictly: a path to ``ckpt-*.pth`` /
+    ``AdaPoinTr_PCN.pth``, the dict it holds ({'base_model': state dict, 'optimizer', 'epoch', 'metrics',
+    'best_metrics'}, or {'model': …}), or a bare state dict; DataParallel's ``module.`` prefix is stripped,
+    as upstream ``load_model``.
+
+    Files are read with ``torch.load(weights_only=True)`` (official checkpoints hold only tensors, dicts and
+    Python numbers); a missing, corrupt or pickled-object file, or weights that do not fit the model, raise
+    :class:`~sempnbv_cli.errors.InputError` with a one-line message. Shapes fit only the ``paper`` config (or
+    one with the checkpoint's sizes); run it with ``query_ranking_grad=False`` and ``fps_skip_near_origin=True``
+    to reproduce upstream outputs."""
+    from sempnbv_cli.training.checkpoint import extract_state_dict, load_weights, torch_load
+
+    source = str(checkpoint) if isinstance(checkpoint, str | Path) else "checkpoint"
+    data = torch_load(checkpoint) if isinstance(checkpoint, str | Path) else checkpoint
+    load_weights(model, extract_state_dict(data, source), source)

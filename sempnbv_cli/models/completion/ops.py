@@ -80,7 +80,11 @@ def gather_points(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     return flat.view(*idx.shape, channels)
 
 
-def jitter_points(xyz: torch.Tensor, std_m: float, clip_m: float) -> torch.Tensor:
+def jitter_points(xyz: torch.Tensor, std_m: float, clip_m: float, generator: torch.Generator) -> torch.Tensor:
     """xyz (B, N, 3) plus i.i.d. Gaussian noise of `std_m` metres clipped to ±`clip_m` (upstream
-    ``misc.jitter_points``), drawn from torch's global generator; returns a new tensor."""
-    return xyz + (torch.randn_like(xyz) * std_m).clamp_(-clip_m, clip_m)
+    ``misc.jitter_points``); returns a new tensor.
+
+    The noise comes from `generator` only (never torch's global RNG), drawn on the generator's device and
+    then moved to xyz's, so a CPU generator gives the same jitter whatever device the model runs on."""
+    noise = torch.randn(xyz.shape, generator=generator, dtype=xyz.dtype, device=generator.device)
+    return xyz + (noise.to(xyz.device) * std_m).clamp_(-clip_m, clip_m)

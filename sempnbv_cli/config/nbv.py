@@ -1,0 +1,71 @@
+"""Typed config of the NBV stage (`sempnbv run-nbv`): episodes, planner options, arm and metrics."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PlannerOptions(_Strict):
+    """Options shared by the planners (reference/nbv-planners.md); each planner reads the ones it needs."""
+
+    even_grid: Literal["paper", "authors-code"] = Field(
+        "paper", description="even-space grid: the paper's text (full circle) or the authors' code (90° wedge)")
+    even_jitter: bool = Field(True, description="jitter the even-space look-at point (±5 cm xy, 0–10 cm z)")
+    radius_search: Literal["faithful", "log-grid"] = Field(
+        "log-grid", description="HPR radius search of WholeNBV/SemP-NBV: the authors' 10-step rule or a log grid")
+    log_grid_points: int = Field(9, ge=3, le=33, description="radii in the log grid 10 … 1e5 m")
+    log_grid_refine: int = Field(4, ge=0, le=16, description="refinement radii around the best grid radius")
+    min_segment_points: int = Field(200, ge=1, description="an organ needs this many observed points (paper: 200)")
+    ratio: Literal["reconstructed", "predicted"] = Field(
+        "reconstructed", description="SemP-NBV organ choice: |P_n|/|P_i| (authors' code) or |P_n|/|P_p| (paper)")
+    pn_margin_m: float = Field(0.002, ge=0.0, le=0.05, description="P_n margin (2 mm in the authors' code)")
+    pn_voxel_m: float = Field(0.001, gt=0.0, le=0.02, description="P_n voxel size")
+    volumetric_voxel_m: float = Field(0.005, gt=0.0, le=0.05, description="voxel size of the volumetric map")
+    oracle_extra_candidates: int = Field(0, ge=0, le=2000,
+                                         description="random hemisphere poses added to the oracle's grid")
+
+
+class ArmConfig(_Strict):
+    """xArm6 mounted upside down above the plant centre (reference/robot.md)."""
+
+    mount_height_m: float = Field(0.9, gt=0.0, le=3.0, description="arm base above the plant centre")
+    joint_speed_rad_s: float = Field(2.14, gt=0.0)
+    joint_accel_rad_s2: float = Field(10.0, gt=0.0)
+    ik_seeds: int = Field(8, ge=1, le=64, description="IK restarts per pose")
+    ik_branch: Literal["nearest", "random"] = Field("nearest", description="which IK solution the arm moves to")
+    check_reachability: bool = Field(True, description="reject camera poses the arm cannot reach")
+
+
+class NBVConfig(_Strict):
+    """NBV episodes: for each plant × planner × seed, view 1 top-down at 0.40 m, then plan → move → capture."""
+
+    planners: list[str] = Field(["even:11", "whole", "semp"], min_length=1,
+                                description="planner specs, e.g. even:11, random, pred:r1000, whole, semp, oracle")
+    views: int = Field(8, ge=1, le=80, description="images per episode, the top-down view included")
+    seeds: int = Field(3, ge=1, le=100, description="seeds per plant (each re-rolls the plant's yaw and neighbours)")
+    seed: int = Field(0, ge=0, description="base seed")
+    scene: str = Field("test", description="'test' (built-in test scene) or a scene JSON path")
+    plants: list[str] = Field([], description="imported plant meshes (PLY/OBJ/GLB) to run on instead of a scene")
+    species: list[str] = Field([], description="only these species (default: all plants of the scene)")
+    plant_pot: bool = Field(True, description="imported plants (--plants) stand on a pot; false: alone on the ground")
+    radius_m: float = Field(0.40, gt=0.05, le=2.0, description="camera distance from the plant centre")
+    camera: str = Field("rpi-cam3-wide", description="camera preset")
+    width_px: int = Field(640, ge=32, le=4096)
+    height_px: int = Field(360, ge=32, le=4096)
+    depth_source: Literal["gt", "stereo"] = Field("gt", description="depth from the renderer or from stereo")
+    depth_trunc_m: float = Field(1.5, gt=0.0, le=10.0)
+    fuse_voxel_m: float = Field(0.001, gt=0.0, le=0.01, description="voxel size of the fused cloud")
+    metric_voxels_m: list[float] = Field([0.002, 0.005], min_length=1, description="observed/coverage voxel sizes")
+    gt_points_per_m2: float = Field(2.0e6, gt=0.0, description="density of the GT surface samples")
+    ckpt: str | None = Field(None, description="completion checkpoint; default: the shipped model")
+    device: str = Field("cpu")
+    threads: int = Field(1, ge=1, le=64, description="torch threads per worker")
+    workers: int = Field(0, ge=0, le=256, description="parallel episodes (0 = all cores)")
+    options: PlannerOptions = PlannerOptions()
+    arm: ArmConfig = ArmConfig()

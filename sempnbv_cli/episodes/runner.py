@@ -1,0 +1,339 @@
+"""`sempnbv run-nbv`: every plant × planner × seed episode, in parallel, resumable per episode.
+
+Work is split into units that a process pool runs: the first unit of a (plant, seed) builds its scene, renders
+the candidate views once (ground-truth visibility and the greedy bound, cached in `visibility/`) and runs the
+ground-truth planners (the oracle) on those very renders; the other episodes of that (plant, seed) follow as
+one unit each. Each episode writes its PLY, then its JSON record, atomically; a re-run skips episodes whose
+record exists, so a killed run resumes. The CSVs are rebuilt from the records in plant, planner, seed order,
+so they do not depend on the number of workers or on interruptions.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import sempnbv_cli
+from sempnbv_cli.config.nbv import NBVConfig
+from sempnbv_cli.episodes.capture import TargetCamera, check_depth_source, episode_intrinsics
+from sempnbv_cli.episodes.episode import episode_views, run_episode
+from sempnbv_cli.episodes.results import (
+    cloud_path,
+    episode_json_path,
+    read_episode_json,
+    step_columns,
+    visibility_path,
+    write_csv,
+    write_episode_json,
+    write_points_ply,
+)
+from sempnbv_cli.episodes.targets import TargetPlant, build_target_geometry, resolve_targets
+from sempnbv_cli.episodes.visibility import (
+    compute_visibility,
+    ground_truth_samples,
+    load_visibility,
+    save_visibility,
+)
+from sempnbv_cli.errors import InputError
+from sempnbv_cli.io.manifest import RunRecord, sha256_file
+from sempnbv_cli.planners import PlannerSpec, make_planner, parse_planner_list
+from sempnbv_cli.plants.library import PlantCache
+from sempnbv_cli.robot.arm import ArmModel
+from sempnbv_cli.robot.timing import SystemTimeModel
+
+#: The shipped completion model (repository `data/models/`), used when nbv.ckpt is not set.
+DEFAULT_CKPT = Path(sempnbv_cli.__file__).resolve().parent.parent / "data" / "models" / "completion_tiny.pt"
+#: Config fields that do not change an episode's result (so a run folder may be extended with them).
+NON_RESULT_FIELDS = ("planners", "seeds", "seed", "species", "workers", "threads", "device", "ckpt")
+#: Episode-order columns of episodes.csv before the summary values.
+BOUND_COLUMNS = ("plant", "species", "seed", "k")
+
+#: progress(event, value): ("start", total episodes), then per episode ("done", name) when it finished now or
+#: ("skipped", name) when it had finished before.
+Progress = Callable[[str, Any], None]
+
+
+@dataclass(frozen=True)
+class PlannerInfo:
+    """A planner of the run: its spec, label (planner.name, e.g. even:11), views and model needs."""
+
+    spec: PlannerSpec
+    label: str
+    views: int
+    needs_completer: bool
+    needs_ground_truth: bool
+
+
+@dataclass(frozen=True)
+class EpisodeKey:
+    target: TargetPlant
+    planner: PlannerInfo
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.target.plant_id} / {self.planner.label} / seed {self.seed}"
+
+
+@dataclass
+class NBVRun:
+    """What a run produced: the output paths and the per-episode summaries (episodes.csv rows)."""
+
+    out: Path
+    steps_csv: Path
+    episodes_csv: Path
+    bounds_csv: Path
+    summaries: list[dict[str, Any]] = field(default_factory=list)
+    computed: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+
+
+def resolve_planners(cfg: NBVConfig) -> list[PlannerInfo]:
+    """Parse and build every planner once (a bad spec or argument fails here, before any work)."""
+    out = []
+    for spec in parse_planner_list(cfg.planners):
+        p = make_planner(spec, cfg.options)
+        out.append(PlannerInfo(spec, str(getattr(p, "name", spec.text)), episode_views(p, cfg.views),
+                               bool(getattr(p, "needs_completer", False)),
+                               bool(getattr(p, "needs_ground_truth", False))))
+    labels = [p.label for p in out]
+    dup = sorted({x for x in labels if labels.count(x) > 1})
+    if dup:
+        raise InputError(f"planner {dup[0]!r} is given twice")
+    return out
+
+
+def resolve_checkpoint(cfg: NBVConfig, planners: list[PlannerInfo]) -> Path | None:
+    """The completion checkpoint when a planner needs one (nbv.ckpt or DEFAULT_CKPT); a missing file is a
+    one-line InputError naming the planners that need it."""
+    need = [p.label for p in planners if p.needs_completer]
+    if not need:
+        return None
+    path = Path(cfg.ckpt) if cfg.ckpt else DEFAULT_CKPT
+    if not path.is_file():
+        raise InputError(f"completion checkpoint {path} not found (needed by planner {', '.join(need)}); "
+                         "train one with `sempnbv train-completion` and pass --ckpt PATH")
+    return path
+
+
+def config_stamp(cfg: NBVConfig) -> str:
+    """Hash of the fields that determine an episode's result."""
+    d = cfg.model_dump(mode="json")
+    for k in NON_RESULT_FIELDS:
+        d.pop(k, None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+
+def _check_stamp(out: Path, stamp: str) -> None:
+    path = out / "episodes" / "config_sha256.txt"
+    if path.is_file() and path.read_text().strip() != stamp:
+        raise InputError(f"{out}: its episodes were run with a different nbv config (views, camera, scene, "
+                         "metrics, options …); use another --out or delete that folder")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(stamp + "\n")
+
+
+def _finished(out: Path, key: EpisodeKey, ckpt_sha: str | None) -> bool:
+    rec = read_episode_json(episode_json_path(out, key.target.plant_id, key.planner.label, key.seed))
+    if rec is None:
+        return False
+    if key.planner.needs_completer and rec.get("ckpt_sha256") != ckpt_sha:
+        raise InputError(f"{out}: episode {key.name} was run with another completion checkpoint; "
+                         "use another --out or delete that episode's file")
+    return True
+
+
+def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[PlannerInfo], out: str,
+          cache_dir: str | None, ckpt: str | None, ckpt_sha: str | None, k_max: int,
+          on_done: Callable[[str], None] | None = None) -> list[str]:
+    """Worker entry point (picklable): build the (plant, seed) scene, load or compute its visibility, run the
+    given episodes, write their files. Returns the names of the episodes run (and, in-process, reports each one
+    to `on_done` as soon as its files are written)."""
+    cfg = NBVConfig.model_validate(cfg_json)
+    out_dir = Path(out)
+    geom = build_target_geometry(target, seed, PlantCache(cache_dir), cfg.radius_m)
+    camera = TargetCamera(geom.parts, geom.instance, episode_intrinsics(cfg), cfg.depth_trunc_m, cfg.threads)
+    gt = ground_truth_samples(geom.target, cfg, target.plant_id, seed)
+    vpath = visibility_path(out_dir, target.plant_id, seed)
+    vis = load_visibility(vpath)
+    arm = ArmModel(cfg.arm, geom.centre_world)
+    timing = SystemTimeModel.fit_to_paper(cfg.arm)
+    if vis is None:
+        reach = arm.is_reachable if cfg.arm.check_reachability else (lambda _T: True)
+        vis = compute_visibility(camera, gt, geom.centre_world, cfg, reach, k_max)
+        save_visibility(vpath, vis)
+    if vis.counts[vis.top_index] == 0:
+        raise InputError(f"plant {target.plant_id}: the top-down view {cfg.radius_m:.2f} m above the plant point "
+                         "sees no point of the plant (occluded or outside the image)")
+    if not any(p.needs_ground_truth for p in planners):
+        camera.forget()
+    completer = None
+    if any(p.needs_completer for p in planners):
+        from sempnbv_cli.models.completion.inference import Completer
+
+        completer = Completer.from_checkpoint(ckpt, cfg.device, cfg.threads)
+    done = []
+    for p in planners:
+        res = run_episode(cfg, target, geom, p.spec, seed, vis, camera, completer if p.needs_completer else None,
+                          gt=gt, arm=arm, timing=timing)
+        ply = cloud_path(out_dir, target.plant_id, p.label, seed)
+        write_points_ply(ply, res.fused, {"plant": target.plant_id, "planner": p.label, "seed": str(seed)})
+        summary = dict(res.summary, cloud_ply=str(ply.relative_to(out_dir)))
+        meta = {"plant": target.plant_id, "species": target.species, "planner": p.label, "seed": seed,
+                "ckpt_sha256": ckpt_sha if p.needs_completer else None,
+                "poses": res.poses.tolist()}
+        write_episode_json(episode_json_path(out_dir, target.plant_id, p.label, seed), res.rows, summary,
+                           res.info, meta)
+        done.append(EpisodeKey(target, p, seed).name)
+        if on_done is not None:
+            on_done(done[-1])
+    return done
+
+
+def _with_single_threaded_libs(fn: Callable[[], Any]) -> Any:
+    """Run fn with OMP/BLAS pinned to one thread, so worker processes share the cores instead of fighting."""
+    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    env = {k: os.environ.get(k) for k in names}
+    os.environ.update(dict.fromkeys(names, "1"))
+    try:
+        return fn()
+    finally:
+        for k, v in env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_dir: str | Path | None = None,
+            progress: Progress | None = None, record: RunRecord | None = None) -> NBVRun:
+    """Run (or resume) every episode of `cfg` into `out`; write steps.csv, episodes.csv, bounds.csv and the
+    manifest. workers: parallel processes (None: nbv.workers; 0: all cores; 1: in this process)."""
+    check_depth_source(cfg)
+    episode_intrinsics(cfg)
+    planners = resolve_planners(cfg)
+    ckpt = resolve_checkpoint(cfg, planners)
+    ckpt_sha = sha256_file(ckpt) if ckpt is not None else None
+    targets = resolve_targets(cfg.scene, cfg.plants, cfg.species, cfg.plant_pot)
+    seeds = [cfg.seed + i for i in range(cfg.seeds)]
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if record is None:
+        record = RunRecord(out_dir, "nbv", cfg, cfg.seed)
+    for p in [*cfg.plants, *([cfg.scene] if cfg.scene != "test" and not cfg.plants else [])]:
+        record.add_input(p)
+    if ckpt is not None:
+        record.add_input(ckpt)
+    _check_stamp(out_dir, config_stamp(cfg))
+    k_max = max(p.views for p in planners)
+    keys = [EpisodeKey(t, p, s) for t in targets for p in planners for s in seeds]
+    if progress is not None:
+        progress("start", len(keys))
+    run = NBVRun(out_dir, out_dir / "steps.csv", out_dir / "episodes.csv", out_dir / "bounds.csv")
+    todo: dict[tuple[int, int], list[PlannerInfo]] = {}
+    for key in keys:
+        if _finished(out_dir, key, ckpt_sha):
+            run.skipped.append(key.name)
+            if progress is not None:
+                progress("skipped", key.name)
+        else:
+            todo.setdefault((targets.index(key.target), key.seed), []).append(key.planner)
+    n_workers = (cfg.workers if workers is None else workers) or (os.cpu_count() or 1)
+    common = (str(out_dir), None if cache_dir is None else str(cache_dir), None if ckpt is None else str(ckpt),
+              ckpt_sha, k_max)
+    cfg_json = cfg.model_dump(mode="json")
+
+    def finished(names: list[str]) -> None:
+        for name in names:
+            run.computed.append(name)
+            if progress is not None:
+                progress("done", name)
+
+    if n_workers <= 1 or sum(len(v) for v in todo.values()) <= 1:
+        for (ti, seed), plist in todo.items():
+            _unit(cfg_json, targets[ti], seed, plist, *common, on_done=lambda name: finished([name]))
+    else:
+        _with_single_threaded_libs(lambda: _run_pool(cfg_json, targets, todo, common, n_workers, out_dir,
+                                                     finished))
+    _write_tables(run, keys, targets, seeds)
+    for p in (run.steps_csv, run.episodes_csv, run.bounds_csv):
+        record.add_output(p)
+    record.finish(episodes=len(keys), computed=len(run.computed), skipped=len(run.skipped),
+                  planners=[p.label for p in planners], plants=[t.plant_id for t in targets], seeds=seeds,
+                  checkpoint=None if ckpt is None else str(ckpt), system_time="modelled")
+    return run
+
+
+def _run_pool(cfg_json: dict, targets: list[TargetPlant], todo: dict[tuple[int, int], list[PlannerInfo]],
+              common: tuple, n_workers: int, out_dir: Path, finished: Callable[[list[str]], None]) -> None:
+    """Schedule the units: a (plant, seed) without a visibility cache first runs one unit (visibility + its
+    ground-truth planners); its other episodes are submitted when that finishes."""
+    with ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn")) as pool:
+        pending: dict[Future, tuple[int, int, list[PlannerInfo]]] = {}
+
+        def submit(ti: int, seed: int, plist: list[PlannerInfo]) -> None:
+            fut = pool.submit(_unit, cfg_json, targets[ti], seed, plist, *common)
+            pending[fut] = (ti, seed, [])
+
+        for (ti, seed), plist in todo.items():
+            cached = load_visibility(visibility_path(out_dir, targets[ti].plant_id, seed)) is not None
+            if cached:
+                for p in plist:
+                    submit(ti, seed, [p])
+                continue
+            first = [p for p in plist if p.needs_ground_truth] or plist[:1]
+            rest = [p for p in plist if p not in first]
+            fut = pool.submit(_unit, cfg_json, targets[ti], seed, first, *common)
+            pending[fut] = (ti, seed, rest)
+        try:
+            while pending:
+                done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                for fut in done:
+                    ti, seed, rest = pending.pop(fut)
+                    finished(fut.result())
+                    for p in rest:
+                        submit(ti, seed, [p])
+        except BaseException:
+            for fut in pending:
+                fut.cancel()
+            raise
+
+
+def _write_tables(run: NBVRun, keys: list[EpisodeKey], targets: list[TargetPlant], seeds: list[int]) -> None:
+    """steps.csv / episodes.csv from the episode records (run order), bounds.csv from the visibility caches."""
+    steps, summaries = [], []
+    for key in keys:
+        rec = read_episode_json(episode_json_path(run.out, key.target.plant_id, key.planner.label, key.seed))
+        if rec is None:
+            raise InputError(f"{run.out}: episode {key.name} has no result file after the run")
+        steps += rec["rows"]
+        summaries.append(rec["summary"])
+    write_csv(run.steps_csv, steps, step_columns(steps))
+    ep_cols: list[str] = []
+    for s in summaries:
+        ep_cols += [k for k in s if k not in ep_cols]
+    write_csv(run.episodes_csv, summaries, ep_cols)
+    run.summaries = summaries
+    bounds, cols = [], list(BOUND_COLUMNS)
+    for t in targets:
+        for seed in seeds:
+            vis = load_visibility(visibility_path(run.out, t.plant_id, seed))
+            if vis is None:
+                continue
+            for k in range(max((len(a) for d in vis.curves.values() for a in d.values()), default=0)):
+                row: dict[str, Any] = {"plant": t.plant_id, "species": t.species, "seed": seed, "k": k + 1}
+                for suffix, d in vis.curves.items():
+                    for name, a in d.items():
+                        col = f"{name}_coverage_{suffix}"
+                        row[col] = float(a[k]) if k < len(a) else ""
+                        if col not in cols:
+                            cols.append(col)
+                bounds.append(row)
+    write_csv(run.bounds_csv, bounds, cols)

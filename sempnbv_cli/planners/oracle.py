@@ -1,0 +1,108 @@
+"""Ground-truth greedy oracle (reference/nbv-planners.md §10): the upper anchor of the planner comparison.
+
+Candidates: the 80 poses of the paper's even-space grid, the top-down view and
+`options.oracle_extra_candidates` random hemisphere poses (drawn once per episode), all looking at the
+plant centre, minus those the arm cannot reach. Each candidate c is probed once per episode with
+`ctx.simulate_capture` (ground-truth depth → target-plant points S_c, cached); the oracle picks
+argmax_c |voxels(S_c) \\ voxels(observed)| at 2 mm on the world-anchored grid. GT depth points lie on the GT
+surface, so this is the gain in GT coverage; coverage is monotone submodular, so the greedy curve is within
+(1 − 1/e) of the optimal k-view coverage (see `sempnbv_cli.eval.bounds`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from sempnbv_cli.config.nbv import PlannerOptions
+from sempnbv_cli.geometry.voxels import unique_voxel_keys
+from sempnbv_cli.planners.base import PlanContext, PlanResult
+from sempnbv_cli.planners.even import GRID_SIZE, paper_grid_poses
+from sempnbv_cli.planners.random_views import random_hemisphere_poses
+from sempnbv_cli.sensors.samplers import top_down_pose
+
+DEFAULT_VOXEL_M = 0.002
+
+
+def _parse_voxel_m(arg: str | None) -> float:
+    """Oracle spec argument: the scoring voxel in mm ('2', '5mm'); default 2 mm."""
+    if arg in (None, ""):
+        return DEFAULT_VOXEL_M
+    try:
+        mm = float(arg.removesuffix("mm"))
+    except ValueError as err:
+        raise ValueError(f"oracle planner: argument is the voxel size in mm, not {arg!r}") from err
+    if not 0.1 <= mm <= 50:
+        raise ValueError(f"oracle planner: voxel size {mm} mm out of 0.1 … 50 mm")
+    return mm / 1000.0
+
+
+def oracle_candidates(centre_world: np.ndarray, radius_m: float, rng: np.random.Generator, n_extra: int
+                      ) -> tuple[np.ndarray, list[str]]:
+    """The oracle's candidate poses (80 + 1 + n_extra, 4, 4) and a label per pose ('grid:k', 'top', 'random:i')."""
+    poses = [paper_grid_poses(centre_world, radius_m), top_down_pose(centre_world, radius_m)[None]]
+    labels = [f"grid:{k}" for k in range(GRID_SIZE)] + ["top"]
+    if n_extra > 0:
+        poses.append(random_hemisphere_poses(rng, n_extra, centre_world, radius_m))
+        labels += [f"random:{i}" for i in range(n_extra)]
+    return np.concatenate(poses), labels
+
+
+class OraclePlanner:
+    """Greedy ground-truth coverage over a dense candidate set (spec `oracle`, or `oracle:5` for 5 mm voxels)."""
+
+    needs_completer = False
+    needs_ground_truth = True
+
+    def __init__(self, arg: str | None = None, options: PlannerOptions | None = None) -> None:
+        self.voxel_m = _parse_voxel_m(arg)
+        self.options = options or PlannerOptions()
+        self.name = "oracle" if self.voxel_m == DEFAULT_VOXEL_M else f"oracle:{round(self.voxel_m * 1000, 3):g}"
+        #: the candidate set (K,4,4), labels and reachability (K,) bool, fixed at the first plan of the episode
+        self.poses: np.ndarray | None = None
+        self.labels: list[str] = []
+        self.reachable: np.ndarray | None = None
+        #: per candidate: sorted unique voxel keys of its GT capture (filled lazily, once per episode)
+        self._keys: dict[int, np.ndarray] = {}
+        #: seconds spent in ground-truth captures this episode (part of the "other" timing)
+        self.simulate_s = 0.0
+
+    def _ensure_candidates(self, ctx: PlanContext) -> None:
+        if self.poses is not None:
+            return
+        self.poses, self.labels = oracle_candidates(ctx.centre_world, ctx.radius_m, ctx.rng,
+                                                      self.options.oracle_extra_candidates)
+        self.reachable = np.array([bool(ctx.is_reachable(T)) for T in self.poses])
+
+    def capture_keys(self, i: int, ctx: PlanContext) -> np.ndarray:
+        """Voxel keys of what candidate i would capture (cached per episode)."""
+        if i not in self._keys:
+            t0 = time.perf_counter()
+            xyz = np.asarray(ctx.simulate_capture(self.poses[i]), float).reshape(-1, 3)
+            self._keys[i] = unique_voxel_keys(xyz, self.voxel_m)
+            self.simulate_s += time.perf_counter() - t0
+        return self._keys[i]
+
+    def plan(self, ctx: PlanContext) -> PlanResult:
+        if ctx.simulate_capture is None:
+            raise ValueError("oracle planner needs ctx.simulate_capture (ground-truth capture probe)")
+        t0 = time.perf_counter()
+        self._ensure_candidates(ctx)
+        t1 = time.perf_counter()
+        observed = unique_voxel_keys(ctx.observed.xyz, self.voxel_m)
+        gains: list[int | None] = [None] * len(self.poses)
+        for i in np.flatnonzero(self.reachable):
+            k = self.capture_keys(int(i), ctx)
+            gains[i] = int(len(k) - np.isin(k, observed, assume_unique=True).sum())
+        t2 = time.perf_counter()
+        info = {"voxel_m": self.voxel_m, "n_candidates": len(self.poses), "n_reachable": int(self.reachable.sum()),
+                "gains": gains, "simulate_s_total": self.simulate_s}
+        scored = [(g, i) for i, g in enumerate(gains) if g is not None]
+        if not scored:
+            return PlanResult(None, timings_s={"candidates": t1 - t0, "other": t2 - t1},
+                              info=info | {"best_gain": None, "reason": "no reachable candidate"})
+        best_gain = max(g for g, _ in scored)
+        best = min(i for g, i in scored if g == best_gain)      # ties → the first candidate
+        info |= {"best_gain": best_gain, "best_index": best, "best_label": self.labels[best]}
+        return PlanResult(self.poses[best].copy(), timings_s={"candidates": t1 - t0, "other": t2 - t1}, info=info)

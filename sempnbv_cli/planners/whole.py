@@ -1,0 +1,161 @@
+"""WholeNBV: the predictive PCA planner on the whole observed plant (reference/nbv-planners.md §4).
+
+Per call: P_i = completion input of the whole fused target cloud (project decision §4) → P_p = completion →
+P_n → 14 PCA candidates around mean(P_n) at the episode's camera distance → per-axis HPR radius search →
+score = |V(v, R*)| → candidates by score (ties → higher index) → the first whose camera is above the pot and
+that the arm can reach. None reachable: `T_world_cam` None (the camera stays and re-captures, as the
+authors' loop). `plan_segment` is the shared pipeline of WholeNBV, SemP-NBV and Pred-NBV-rR.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sempnbv_cli.config.nbv import PlannerOptions
+from sempnbv_cli.geometry.fps import farthest_point_sampling
+from sempnbv_cli.planners.base import PlanContext, PlanResult
+from sempnbv_cli.planners.candidates import CandidateSet, candidate_set
+from sempnbv_cli.planners.prediction import (
+    MAX_INPUT_POINTS,
+    completion_input,
+    predict_complete,
+    predicted_new_points,
+)
+from sempnbv_cli.planners.radius_search import CandidateScores, rank_candidates, score_candidates
+
+#: Cameras must be higher than this (world z, m; the ground is z = 0) and than the lowest observed plant
+#: point (≈ the soil surface inside the pot rim): views from under the pot or the leaves are not taken.
+GROUND_CLEARANCE_M = 0.05
+#: With fewer predicted-new points than this, P_p (FPS-reduced to 2,000 points to bound the HPR cost) stands
+#: in for P_n: the prediction adds nothing new, so the planner looks for the view that sees most of the plant.
+MIN_NEW_POINTS = 10
+RADIUS_SEARCHES = ("faithful", "log-grid")
+
+
+@dataclass
+class SegmentPlan:
+    """The pipeline's result for one cloud (the whole plant or one organ).
+
+    n_observed: |observed| (fused points, 1 mm voxels); input_xyz P_i (M,3), pred_xyz P_p (K,3), pn_xyz P_n
+    (the points scored; ≤ 2,000 points of P_p if the fallback applied); n_new |P_n| before any fallback;
+    candidates, scores; order (14,) candidate indices by score; fallback: None or 'pn-from-prediction';
+    timings_s per TIMING_KEYS."""
+
+    name: str
+    n_observed: int
+    input_xyz: np.ndarray
+    pred_xyz: np.ndarray
+    pn_xyz: np.ndarray
+    n_new: int
+    candidates: CandidateSet
+    scores: CandidateScores
+    order: np.ndarray
+    fallback: str | None = None
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def plan_segment(name: str, observed_xyz: np.ndarray, completer: Any, options: PlannerOptions, radius_m: float,
+                 search: str, const_radius_m: float | None = None) -> SegmentPlan | None:
+    """Run completion → P_n → candidates → scoring on one observed cloud (N,3) m. `search` is 'faithful',
+    'log-grid' or 'const' (with const_radius_m). None when the completion input is empty."""
+    t0 = time.perf_counter()
+    inp = completion_input(observed_xyz)
+    if len(inp) == 0:
+        return None
+    pred = predict_complete(completer, inp)
+    t1 = time.perf_counter()
+    pn = predicted_new_points(pred, inp, options.pn_margin_m, options.pn_voxel_m)
+    n_new, fallback = len(pn), None
+    if n_new < MIN_NEW_POINTS:
+        pn, fallback = pred[farthest_point_sampling(pred, MAX_INPUT_POINTS)], "pn-from-prediction"
+    cands = candidate_set(pn, radius_m)
+    t2 = time.perf_counter()
+    scores = score_candidates(inp, pn, cands, search, options, const_radius_m)
+    t3 = time.perf_counter()
+    return SegmentPlan(name, len(observed_xyz), inp, pred, pn, n_new, cands, scores, rank_candidates(scores.scores),
+                       fallback, {"completion": t1 - t0, "candidates": t2 - t1, "hpr": t3 - t2})
+
+
+def min_camera_z(observed_xyz: np.ndarray) -> float:
+    """Lowest admissible camera height (world z, m): above GROUND_CLEARANCE_M and the lowest observed point."""
+    xyz = np.asarray(observed_xyz).reshape(-1, 3)
+    return max(GROUND_CLEARANCE_M, float(xyz[:, 2].min())) if len(xyz) else GROUND_CLEARANCE_M
+
+
+def choose_reachable(T_ranked: np.ndarray, ctx: PlanContext, z_min: float) -> tuple[int | None, int, int]:
+    """First pose of `T_ranked` (K,4,4) whose camera is above z_min and that the arm reaches. Returns (its
+    index in T_ranked or None, how many reachability checks ran, how many poses were below z_min)."""
+    tried = low = 0
+    for i, T in enumerate(T_ranked):
+        if T[2, 3] <= z_min:
+            low += 1
+            continue
+        tried += 1
+        if ctx.is_reachable(T):
+            return i, tried, low
+    return None, tried, low
+
+
+def segment_info(seg: SegmentPlan) -> dict[str, Any]:
+    """Diagnostics of one segment for PlanResult.info."""
+    return {"n_observed": seg.n_observed, "n_input": len(seg.input_xyz), "n_new": seg.n_new,
+            "scores": seg.scores.scores.tolist(), "axis_radii_m": seg.scores.radii_m.tolist(),
+            "axis_losses": [None if np.isnan(x) else float(x) for x in seg.scores.losses],
+            "n_hulls": seg.scores.n_hulls, "fallback": seg.fallback}
+
+
+def result_from_segment(seg: SegmentPlan, ctx: PlanContext, timings: dict[str, float], t_start: float,
+                        extra_info: dict[str, Any] | None = None, predicted_xyz: np.ndarray | None = None,
+                        choice: tuple[int | None, int, int] | None = None) -> PlanResult:
+    """Pick the first admissible reachable candidate of `seg` (or use `choice`, a `choose_reachable` result
+    on seg's ranked poses) and package the PlanResult; 'other' time is everything since t_start not already
+    in `timings`."""
+    ranked = seg.order
+    if choice is None:
+        choice = choose_reachable(seg.candidates.T_world_cam[ranked], ctx, min_camera_z(ctx.observed.xyz))
+    pick, tried, low = choice
+    cand = None if pick is None else int(ranked[pick])
+    radius = None if cand is None else float(seg.scores.radii_m[seg.candidates.axis_of[cand]])
+    info: dict[str, Any] = {"organ": seg.name, "candidate": cand, "n_tried": tried, "n_below_min_z": low,
+                            "radius_m": radius, "score": None if cand is None else int(seg.scores.scores[cand]),
+                            **segment_info(seg)}
+    if extra_info:
+        info.update(extra_info)
+    timings = dict(timings)
+    timings["other"] = max(0.0, time.perf_counter() - t_start - sum(timings.values()))
+    T = None if cand is None else seg.candidates.T_world_cam[cand].copy()
+    return PlanResult(T, timings, info, seg.pred_xyz if predicted_xyz is None else predicted_xyz)
+
+
+def no_prediction_result(ctx: PlanContext, t_start: float, reason: str) -> PlanResult:
+    """Nothing to predict from (empty completion input): stay put."""
+    return PlanResult(None, {"completion": 0.0, "candidates": 0.0, "hpr": 0.0,
+                             "other": time.perf_counter() - t_start}, {"reason": reason, "n_tried": 0}, None)
+
+
+class WholeNBVPlanner:
+    """WholeNBV (the paper's base configuration). arg: None, or 'faithful' / 'log-grid' to override
+    options.radius_search."""
+
+    needs_completer = True
+    needs_ground_truth = False
+
+    def __init__(self, arg: str | None = None, options: PlannerOptions | None = None) -> None:
+        self.options = options or PlannerOptions()
+        if arg is not None and arg not in RADIUS_SEARCHES:
+            raise ValueError(f"whole: argument must be one of {', '.join(RADIUS_SEARCHES)}, got {arg!r}")
+        self.search = arg or self.options.radius_search
+        self.name = "whole" if arg is None else f"whole:{arg}"
+
+    def plan(self, ctx: PlanContext) -> PlanResult:
+        t_start = time.perf_counter()
+        if ctx.completer is None:
+            raise ValueError(f"{self.name}: PlanContext.completer is required")
+        seg = plan_segment("whole", ctx.observed.xyz, ctx.completer, self.options, ctx.radius_m, self.search)
+        if seg is None:
+            return no_prediction_result(ctx, t_start, "empty completion input")
+        return result_from_segment(seg, ctx, seg.timings_s, t_start, {"search": self.search})

@@ -1,0 +1,520 @@
+"""`sempnbv compare`: planner comparison tables and figures from saved NBV runs only (never re-runs anything).
+
+Reads each run folder's steps.csv, episodes.csv and bounds.csv and writes report.md with PNG figures:
+a summary per planner; the paper's Table III analogue (per species, even-space-8 vs WholeNBV-8 vs SemP-NBV-8);
+Fig. 6 (even-space with 3 … 40 images against the NBV planners at 8, 2 mm and 5 mm, mean and 95 % CI, and the
+per-view efficiency); Fig. 7 (Pred-NBV constant radii against the radius search); Fig. 8 (organ-forced
+variants); the oracle curve with the greedy bounds; the modelled system time beside the paper's; the fused
+clouds. A section without data is left out with a note saying which runs it needs.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from sempnbv_cli.episodes.results import read_csv
+from sempnbv_cli.errors import InputError
+from sempnbv_cli.eval.summary import equivalent_views, improvement_pct, mean_ci
+from sempnbv_cli.io.atomic import atomic_path, write_text
+from sempnbv_cli.plants.library import SPECIES
+
+#: The paper's Table III: species id → (even-space points, WholeNBV points, improvement %) at 8 images.
+PAPER_TABLE3 = {
+    "amaryllis": (45280.8, 48509.3, 7.13), "boxwood": (108210.7, 136680.9, 26.31),
+    "boston-fern": (17026.1, 18194.1, 6.86), "bigleaf-hydrangea": (99965.5, 110301.9, 10.34),
+    "bog-marshcress": (11395.7, 12764.3, 12.01), "coltsfoot": (19846.5, 21166.3, 6.65),
+    "common-fern": (43193.0, 48976.5, 13.39), "funnel-weed": (17240.5, 18493.9, 7.27),
+    "gazania": (9916.3, 10604.5, 6.94), "indian-cress": (58413.2, 67344.6, 15.29),
+    "paddle-plant": (16269.5, 18384.5, 13.00), "taro": (7598.0, 8954.2, 17.85),
+}
+#: Unweighted mean of the paper's Table III improvements (%).
+PAPER_TABLE3_MEAN_PCT = 11.9
+#: The paper's system time per plant (s): planner label → seconds (§V.C.4).
+PAPER_SYSTEM_S = {"even:11": 100.2, "whole": 145.7, "semp": 177.1, "even:4": 234.2}
+#: Paper anchors of Fig. 6: WholeNBV-8 ≈ this many even-space images.
+PAPER_EQUIVALENT_VIEWS = {"2mm": 20, "5mm": 14}
+EVEN_8 = "even:11"
+ORGANS = ("stem", "leaf", "flower")
+_TEXT = {"plant", "species", "planner", "organ", "system_time", "cloud_ply"}
+
+
+@dataclass
+class Report:
+    markdown: Path
+    figures: list[Path] = field(default_factory=list)
+
+
+@dataclass
+class RunTables:
+    """Rows of all runs (numbers parsed), first occurrence of each (plant, planner, seed) kept."""
+
+    steps: list[dict]
+    episodes: list[dict]
+    bounds: list[dict]
+    notes: list[str]
+
+
+def _parse(row: dict[str, str]) -> dict:
+    out: dict = {}
+    for k, v in row.items():
+        if k in _TEXT or v is None:
+            out[k] = v
+            continue
+        try:
+            f = float(v) if v != "" else math.nan
+        except ValueError:
+            out[k] = v
+            continue
+        out[k] = int(f) if k in ("seed", "step", "k", "views") and math.isfinite(f) else f
+    return out
+
+
+def load_runs(runs: Sequence[str | Path]) -> RunTables:
+    """Read steps.csv / episodes.csv (required) and bounds.csv (optional) of each run folder."""
+    steps, episodes, bounds, notes = [], [], [], []
+    seen: set[tuple] = set()
+    seen_bounds: set[tuple] = set()
+    for run in runs:
+        run = Path(run)
+        s_path, e_path = run / "steps.csv", run / "episodes.csv"
+        if not (s_path.is_file() and e_path.is_file()):
+            raise InputError(f"{run}: not an NBV run folder (steps.csv and episodes.csv expected)")
+        fresh = set()
+        for r in map(_parse, read_csv(e_path)):
+            key = (r["plant"], r["planner"], r["seed"])
+            if key in seen:
+                notes.append(f"{run}: episode {'/'.join(map(str, key))} already read from an earlier run; skipped")
+                continue
+            seen.add(key)
+            fresh.add(key)
+            r["run"] = str(run)
+            episodes.append(r)
+        steps += [r for r in map(_parse, read_csv(s_path)) if (r["plant"], r["planner"], r["seed"]) in fresh]
+        b_path = run / "bounds.csv"
+        if b_path.is_file():
+            for r in map(_parse, read_csv(b_path)):
+                key = (r["plant"], r["seed"], r["k"])
+                if key not in seen_bounds:
+                    seen_bounds.add(key)
+                    bounds.append(r)
+    return RunTables(steps, episodes, bounds, notes)
+
+
+# --- helpers ------------------------------------------------------------------------------------------------
+
+def _abbr(species: str) -> str:
+    info = SPECIES.get(species)
+    return info.abbr if info is not None else species
+
+
+def _name(species: str) -> str:
+    info = SPECIES.get(species)
+    return info.name if info is not None else species
+
+
+def _even_n(label: str) -> int | None:
+    m = re.fullmatch(r"even:(\d+)", label)
+    return int(m.group(1)) if m else None
+
+
+def _is_organ(label: str) -> bool:
+    return label in ORGANS or label.startswith("semp:")
+
+
+def _fmt(x: float, digits: int = 1) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{x:,.{digits}f}"
+
+
+def _pct(x: float) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{x:+.2f} %"
+
+
+def _ci(values, scale: float = 1.0, digits: int = 1) -> str:
+    m = mean_ci(np.asarray(values, float) * scale)
+    if m.n == 0:
+        return "–"
+    return _fmt(m.mean, digits) + (f" ± {_fmt(m.half_width, digits)}" if math.isfinite(m.half_width) else "")
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _metric_suffixes(rows: list[dict]) -> list[str]:
+    keys = rows[0].keys() if rows else []
+    return [k.removeprefix("coverage_") for k in keys if re.fullmatch(r"coverage_[\d.]+mm", k)]
+
+
+class _Data:
+    """Index of the episodes: by planner, and by (plant, seed) within a planner."""
+
+    def __init__(self, t: RunTables) -> None:
+        self.t = t
+        self.planners: list[str] = []
+        self.final: dict[str, dict[tuple, dict]] = {}
+        for e in t.episodes:
+            if e["planner"] not in self.final:
+                self.planners.append(e["planner"])
+                self.final[e["planner"]] = {}
+            self.final[e["planner"]][(e["plant"], e["seed"])] = e
+        self.curves: dict[str, dict[tuple, dict[int, dict]]] = {}
+        for s in t.steps:
+            self.curves.setdefault(s["planner"], {}).setdefault((s["plant"], s["seed"]), {})[s["step"]] = s
+        self.suffixes = _metric_suffixes(t.episodes)
+
+    def values(self, planner: str, key: str, pairs: Sequence[tuple] | None = None) -> np.ndarray:
+        eps = self.final.get(planner, {})
+        sel = eps.values() if pairs is None else [eps[p] for p in pairs if p in eps]
+        return np.array([e.get(key, math.nan) for e in sel], float)
+
+    def common(self, *planners: str) -> list[tuple]:
+        keys = [set(self.final.get(p, {})) for p in planners]
+        return sorted(set.intersection(*keys)) if keys else []
+
+    def curve(self, planner: str, key: str) -> tuple[np.ndarray, list]:
+        """Per step (0-based): the list of values over episodes."""
+        per: dict[int, list[float]] = {}
+        for steps in self.curves.get(planner, {}).values():
+            for k, r in steps.items():
+                per.setdefault(k, []).append(r.get(key, math.nan))
+        ks = np.array(sorted(per))
+        return ks, [per[k] for k in ks]
+
+
+def _save(fig, path: Path) -> Path:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    return path
+
+
+def _figure(nrows: int, ncols: int, size: tuple[float, float]):
+    """A figure on the Agg canvas (no pyplot, no global backend), integer ticks on the x axes (image counts)."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    fig = Figure(figsize=size, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    for ax in axes.flat:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    return fig, axes
+
+
+def _band(ax, x, groups, label: str, **kw) -> None:
+    stats = [mean_ci(g) for g in groups]
+    mean = np.array([s.mean for s in stats])
+    lo = np.array([s.low if math.isfinite(s.low) else s.mean for s in stats])
+    hi = np.array([s.high if math.isfinite(s.high) else s.mean for s in stats])
+    (line,) = ax.plot(x, mean, marker="o", ms=3, label=label, **kw)
+    ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+
+
+# --- sections ---------------------------------------------------------------------------------------------------
+
+def _summary(d: _Data) -> str:
+    header = ["planner", "episodes", "views"]
+    for s in d.suffixes:
+        header += [f"coverage {s} (%)", f"visible-GT coverage {s} (%)", f"observed {s}"]
+    header += ["plan s / view (median)", "system s (modelled)"]
+    rows = []
+    for p in d.planners:
+        row = [p, str(len(d.final[p])), _fmt(float(np.nanmean(d.values(p, "views"))), 0)]
+        for s in d.suffixes:
+            row += [_ci(d.values(p, f"coverage_{s}"), 100.0), _ci(d.values(p, f"coverage_visible_{s}"), 100.0),
+                    _ci(d.values(p, f"observed_{s}"), 1.0, 0)]
+        row += [_fmt(float(np.nanmedian(d.values(p, "plan_s_median"))), 2), _ci(d.values(p, "system_s"))]
+        rows.append(row)
+    return ("## Planners\n\nFinal values per episode (plant × seed), mean ± 95 % CI half-width. Coverage is of "
+            "the ground-truth surface voxels of the target; observed = occupied voxels of the fused cloud on the "
+            "world-anchored grid (the paper's \"observed points\").\n\n" + _table(header, rows))
+
+
+def _table3(d: _Data) -> str | None:
+    nbv = [p for p in ("whole", "semp") if p in d.final]
+    if EVEN_8 not in d.final or not nbv:
+        return None
+    s = "2mm" if "2mm" in d.suffixes else d.suffixes[0]
+    species = sorted({e["species"] for e in d.t.episodes if e["planner"] == EVEN_8},
+                     key=lambda sp: list(SPECIES).index(sp) if sp in SPECIES else len(SPECIES))
+    header = ["Abbr.", "Species", f"even-8 observed {s}"]
+    for p in nbv:
+        header += [f"{p}-8 observed {s}", f"{p} vs even"]
+    header += [f"even-8 coverage {s}"] + [f"{p}-8 coverage {s}" for p in nbv]
+    header += ["paper even-8", "paper WholeNBV-8", "paper improvement"]
+    rows, means = [], {p: [] for p in nbv}
+    for sp in species:
+        pairs = [k for k, e in d.final[EVEN_8].items() if e["species"] == sp]
+        row = [_abbr(sp), _name(sp), _fmt(float(np.nanmean(d.values(EVEN_8, f"observed_{s}", pairs))))]
+        for p in nbv:
+            common = [k for k in pairs if k in d.final[p]]
+            imp = improvement_pct(d.values(p, f"observed_{s}", common), d.values(EVEN_8, f"observed_{s}", common))
+            m = float(np.nanmean(imp)) if len(imp) else math.nan
+            means[p].append(m)
+            row += [_fmt(float(np.nanmean(d.values(p, f"observed_{s}", common))) if common else math.nan),
+                    _pct(m)]
+        row += [_fmt(100 * float(np.nanmean(d.values(EVEN_8, f"coverage_{s}", pairs))), 1) + " %"]
+        row += [_fmt(100 * float(np.nanmean(d.values(p, f"coverage_{s}", pairs))), 1) + " %" for p in nbv]
+        paper = PAPER_TABLE3.get(sp)
+        row += [_fmt(paper[0]), _fmt(paper[1]), _pct(paper[2])] if paper else ["–", "–", "–"]
+        rows.append(row)
+    mean_row = ["", "**mean (unweighted)**", ""]
+    for p in nbv:
+        mean_row += ["", _pct(float(np.nanmean(means[p])) if means[p] else math.nan)]
+    mean_row += [""] * (1 + len(nbv)) + ["", "", _pct(PAPER_TABLE3_MEAN_PCT)]
+    rows.append(mean_row)
+    return (f"## Table III analogue: observed points at {s}, 8 images\n\nMean over seeds per species; the "
+            "improvement is the mean of the paired per-(plant, seed) improvements over even-space-8 (`even:11`). "
+            "Paper columns: its Table III (UE5 scenes, its own voxel counting).\n\n" + _table(header, rows))
+
+
+def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
+    evens = sorted((n, p) for p in d.planners if (n := _even_n(p)) is not None)
+    if not evens:
+        return None
+    nbv = [p for p in d.planners if _even_n(p) is None and not p.startswith("oracle")]
+    relative = EVEN_8 in d.final
+    suffixes = d.suffixes[:2]
+    fig, axes = _figure(len(suffixes), 2, (11, 4.0 * len(suffixes)))
+    lines = []
+    for i, s in enumerate(suffixes):
+        key = f"observed_{s}" if relative else f"coverage_{s}"
+
+        def metric(p: str, key=key) -> tuple[np.ndarray, list[tuple]]:
+            if not relative:
+                return 100.0 * d.values(p, key), list(d.final[p])
+            pairs = d.common(p, EVEN_8)
+            return 100.0 + improvement_pct(d.values(p, key, pairs), d.values(EVEN_8, key, pairs)), pairs
+
+        ax = axes[i][0]
+        xs = [float(np.nanmean(d.values(p, "views"))) for _, p in evens]
+        groups = [metric(p)[0] for _, p in evens]
+        _band(ax, xs, groups, "even-space", color="tab:blue")
+        means = np.array([np.nanmean(g) if len(g) else math.nan for g in groups])
+        for p in nbv:
+            vals, _ = metric(p)
+            if len(vals) == 0:
+                continue
+            m = float(np.nanmean(vals))
+            ax.axhline(m, ls="--", lw=1.2, label=f"{p} ({np.nanmean(d.values(p, 'views')):.0f} images)",
+                       color=f"C{(nbv.index(p) + 1) % 10}")
+            ok = np.isfinite(means)
+            eq = equivalent_views(np.array(xs)[ok], means[ok], m) if ok.sum() >= 2 else math.nan
+            paper = PAPER_EQUIVALENT_VIEWS.get(s) if p == "whole" else None
+            lines.append(f"| {s} | {p} | {_fmt(m, 1)} | {_fmt(eq, 1)} | {paper if paper else '–'} |")
+        ax.set_xlabel("images per plant (even-space)")
+        ax.set_ylabel(f"observed points {s}, % of even-space-8" if relative else f"GT coverage {s} (%)")
+        ax.set_title(f"{s} voxels")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        ax = axes[i][1]
+        for p in ([EVEN_8] if relative else []) + nbv:
+            ks, vals = d.curve(p, f"efficiency_{s}")
+            sel = ks >= 1
+            if sel.any():
+                _band(ax, ks[sel] + 1, [vals[j] for j in np.flatnonzero(sel)], p)
+        ax.set_xlabel("image (iteration)")
+        ax.set_ylabel(f"efficiency {s}: new voxels / plant pixels")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    figures.append(_save(fig, out / "fig6_even_space.png"))
+    what = "observed points relative to even-space-8 (paired per plant and seed)" if relative else "GT coverage"
+    span = f"{min(xs):.0f}" if min(xs) == max(xs) else f"{min(xs):.0f}–{max(xs):.0f}"
+    text = (f"## Fig. 6 analogue: even-space with {span} images vs NBV\n\n"
+            f"![Fig. 6](fig6_even_space.png)\n\nLeft: {what}, mean and 95 % CI over plants × seeds; dashed lines: "
+            "the NBV planners. Right: the paper's per-view efficiency (new voxels ÷ plant pixels, from image 2). "
+            "Even-space images needed to match each NBV planner (linear interpolation of the even-space means; the "
+            "paper: WholeNBV-8 ≈ 20 images at 2 mm, ≈ 14 at 5 mm):\n\n"
+            "| voxel | planner | value | equivalent even-space images | paper |\n|---|---|---|---|---|\n"
+            + "\n".join(lines))
+    return text
+
+
+def _curves_figure(d: _Data, planners: list[str], out: Path, name: str, title: str) -> Path:
+    suffixes = d.suffixes[:2]
+    fig, axes = _figure(1, len(suffixes), (5.5 * len(suffixes), 4.0))
+    for j, s in enumerate(suffixes):
+        ax = axes[0][j]
+        for p in planners:
+            ks, vals = d.curve(p, f"coverage_{s}")
+            if len(ks):
+                _band(ax, ks + 1, [100.0 * np.asarray(v, float) for v in vals], p)
+        ax.set_xlabel("images")
+        ax.set_ylabel(f"GT coverage {s} (%)")
+        ax.set_title(f"{title}, {s} voxels")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return _save(fig, out / name)
+
+
+def _final_table(d: _Data, planners: list[str]) -> str:
+    header = ["planner", "episodes"] + [f"coverage {s} (%)" for s in d.suffixes] + \
+             [f"observed {s}" for s in d.suffixes]
+    rows = [[p, str(len(d.final[p]))] + [_ci(d.values(p, f"coverage_{s}"), 100.0) for s in d.suffixes]
+            + [_ci(d.values(p, f"observed_{s}"), 1.0, 0) for s in d.suffixes] for p in planners]
+    return _table(header, rows)
+
+
+def _fig7(d: _Data, out: Path, figures: list[Path]) -> str | None:
+    preds = [p for p in d.planners if p.startswith("pred")]
+    if not preds:
+        return None
+    planners = preds + [p for p in ("whole", EVEN_8) if p in d.final]
+    figures.append(_curves_figure(d, planners, out, "fig7_radius.png", "HPR radius"))
+    return ("## Fig. 7 analogue: Pred-NBV constant radii vs the radius search\n\n![Fig. 7](fig7_radius.png)\n\n"
+            "Coverage after each image, mean and 95 % CI. `pred:rR` is WholeNBV's pipeline at a constant HPR "
+            "radius R (m); `whole` searches the radius per view (the paper: the constant radii are only "
+            "negligibly better than even-space).\n\n" + _final_table(d, planners))
+
+
+def _fig8(d: _Data, out: Path, figures: list[Path]) -> str | None:
+    organs = [p for p in d.planners if _is_organ(p)]
+    if not organs:
+        return None
+    s = "2mm" if "2mm" in d.suffixes else d.suffixes[0]
+    base = EVEN_8 if EVEN_8 in d.final else None
+    planners = organs + [p for p in ("whole", "semp") if p in d.final]
+    species = sorted({e["species"] for p in planners for e in d.final[p].values()},
+                     key=lambda sp: list(SPECIES).index(sp) if sp in SPECIES else len(SPECIES))
+
+    def per_species(p: str, sp: str) -> float:
+        pairs = [k for k, e in d.final[p].items() if e["species"] == sp]
+        if base is None:
+            return 100.0 * float(np.nanmean(d.values(p, f"coverage_{s}", pairs))) if pairs else math.nan
+        pairs = [k for k in pairs if k in d.final[base]]
+        if not pairs:
+            return math.nan
+        return float(np.nanmean(improvement_pct(d.values(p, f"observed_{s}", pairs),
+                                                d.values(base, f"observed_{s}", pairs))))
+
+    fig, axes = _figure(1, 1, (max(6.0, 0.9 * len(species) + 2), 4.0))
+    ax = axes[0][0]
+    width = 0.8 / max(1, len(organs))
+    x = np.arange(len(species))
+    for i, p in enumerate(organs):
+        ax.bar(x + (i - (len(organs) - 1) / 2) * width, [per_species(p, sp) for sp in species], width, label=p)
+    for j, p in enumerate(p for p in ("whole", "semp") if p in d.final):
+        vals = [per_species(p, sp) for sp in species]
+        ax.axhline(float(np.nanmean(vals)), ls="--", color=f"C{len(organs) + j}", label=f"{p} (mean)")
+    ax.set_xticks(x, [_abbr(sp) for sp in species])
+    ax.set_ylabel(f"observed {s}: improvement over even-space-8 (%)" if base else f"GT coverage {s} (%)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=7)
+    figures.append(_save(fig, out / "fig8_organs.png"))
+    header = ["planner"] + [_abbr(sp) for sp in species] + ["mean"]
+    rows = []
+    for p in planners:
+        vals = [per_species(p, sp) for sp in species]
+        rows.append([p] + [_fmt(v, 2) for v in vals] + [_fmt(float(np.nanmean(vals)), 2)])
+    unit = "improvement in observed points over even-space-8 (%)" if base else f"GT coverage {s} (%)"
+    return ("## Fig. 8 analogue: organ-forced NBV\n\n![Fig. 8](fig8_organs.png)\n\nPer species, " + unit +
+            "; dashed lines: WholeNBV and SemP-NBV means (the paper: SemP-NBV +3.5 % over WholeNBV, FlowerNBV "
+            "worse for 3 of 4 flowering plants).\n\n" + _table(header, rows))
+
+
+def _oracle(d: _Data, out: Path, figures: list[Path]) -> str | None:
+    oracles = [p for p in d.planners if p.startswith("oracle")]
+    if not oracles and not d.t.bounds:
+        return None
+    suffixes = d.suffixes[:2]
+    fig, axes = _figure(1, len(suffixes), (5.5 * len(suffixes), 4.0))
+    rows = []
+    for j, s in enumerate(suffixes):
+        ax = axes[0][j]
+        for p in d.planners:
+            ks, vals = d.curve(p, f"coverage_{s}")
+            if len(ks):
+                _band(ax, ks + 1, [100.0 * np.asarray(v, float) for v in vals], p,
+                      lw=2.0 if p in oracles else 1.0)
+        for name, style in (("greedy", ":"), ("bound", "--"), ("online_bound", "-.")):
+            col = f"{name}_coverage_{s}"
+            per: dict[int, list[float]] = {}
+            for b in d.t.bounds:
+                if isinstance(b.get(col), float) and math.isfinite(b[col]):
+                    per.setdefault(b["k"], []).append(b[col])
+            if per:
+                ks = sorted(per)
+                ax.plot(ks, [100.0 * np.mean(per[k]) for k in ks], style, color="k", lw=1.0,
+                        label={"greedy": "greedy (grid, GT)", "bound": "greedy / (1 − 1/e)",
+                               "online_bound": "online bound"}[name])
+                for k in ks:
+                    if k in (3, 8, 20):
+                        rows.append((s, name, k, 100.0 * float(np.mean(per[k]))))
+        ax.set_xlabel("images")
+        ax.set_ylabel(f"GT coverage {s} (%)")
+        ax.set_title(f"oracle and bounds, {s} voxels")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    figures.append(_save(fig, out / "oracle_bounds.png"))
+    table = ""
+    if rows:
+        table = "\n\n" + _table(["voxel", "curve", "images", "coverage (%)"],
+                                [[s, n, str(k), _fmt(v, 2)] for s, n, k, v in rows])
+    return ("## Oracle and the greedy bound\n\n![oracle](oracle_bounds.png)\n\nThe greedy ground-truth oracle over "
+            "the reachable 5 × 16 grid (top-down first) is an achievable curve; OPT_k is at most greedy/(1 − 1/e) "
+            "(residual form with the forced first view) and at most the data-dependent online bound "
+            "(reference/nbv-planners.md §10). Means over plants × seeds." + table)
+
+
+def _system_time(d: _Data) -> str | None:
+    if not d.planners:
+        return None
+    rows = []
+    for p in d.planners:
+        paper = PAPER_SYSTEM_S.get(p)
+        rows.append([p, _fmt(float(np.nanmean(d.values(p, "views"))), 0), _ci(d.values(p, "system_s")),
+                     _fmt(float(np.nanmedian(d.values(p, "plan_s_median"))), 2),
+                     _fmt(float(np.nanmean(d.values(p, "motion_s"))), 1), _fmt(paper) if paper else "–"])
+    return ("## System time per plant (modelled)\n\nCalibrated model (robot.md §7): per-plant and per-view overheads "
+            "fitted to the paper's even-space figures, plus the measured planning time and the modelled joint "
+            "moves (2.14 rad/s, 10 rad/s², IK). Paper: 100.2 s (even-space 8), 145.7 s (WholeNBV 8), 177.1 s "
+            "(SemP-NBV 8), 234.2 s (even-space 20 = `even:4`).\n\n"
+            + _table(["planner", "views", "system s (modelled)", "plan s / view (median)", "moves s",
+                      "paper s"], rows))
+
+
+def _clouds(d: _Data) -> str:
+    lines = [f"- `{Path(e['run']) / e['cloud_ply']}` — {e['plant']}, {e['planner']}, seed {e['seed']}"
+             for e in d.t.episodes if e.get("cloud_ply")]
+    return "## Fused clouds (PLY, coloured by organ, per-vertex `label`)\n\n" + "\n".join(lines)
+
+
+def write_report(runs: Sequence[str | Path], out: str | Path) -> Report:
+    """Build report.md (+ PNGs) in `out` from the saved runs."""
+    if not runs:
+        raise InputError("compare: give at least one run folder")
+    tables = load_runs(runs)
+    if not tables.episodes:
+        raise InputError(f"{', '.join(map(str, runs))}: no episodes in these runs")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    d = _Data(tables)
+    figures: list[Path] = []
+    sections = [_summary(d)]
+    omitted = []
+    for fn, need in ((lambda: _table3(d), "Table III needs even:11 and whole and/or semp"),
+                     (lambda: _fig6(d, out, figures), "Fig. 6 needs even:n runs"),
+                     (lambda: _fig7(d, out, figures), "Fig. 7 needs pred:r* runs"),
+                     (lambda: _fig8(d, out, figures), "Fig. 8 needs organ-forced runs (stem, leaf, flower)"),
+                     (lambda: _oracle(d, out, figures), "the oracle section needs oracle runs or bounds.csv"),
+                     (lambda: _system_time(d), "system time needs episodes")):
+        text = fn()
+        if text is None:
+            omitted.append(need)
+        else:
+            sections.append(text)
+    sections.append(_clouds(d))
+    head = [f"# NBV planner comparison\n\nRuns: {', '.join(f'`{r}`' for r in runs)}. "
+            f"{len(tables.episodes)} episodes, planners: {', '.join(d.planners)}. System times are modelled, "
+            "not measured on a robot."]
+    if omitted:
+        head.append("Omitted (no data): " + "; ".join(omitted) + ".")
+    head += [f"Note: {n}" for n in tables.notes]
+    md = write_text(out / "report.md", "\n\n".join(head + sections) + "\n")
+    return Report(md, figures)
