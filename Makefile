@@ -34,10 +34,13 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e ".[dev,pyrender]"
 	@touch $(STAMP)
 
+# The main job: even-space (3, 8 and 20 images), WholeNBV and SemP-NBV with 8 images on the 12 test plants of
+# the built-in test scene (GT depth, shipped completion model), then the comparison report.
 demo: setup
-	$(BIN)/sempnbv plants sheet --split test --out $(DEMO_OUT)/plants_test_sheet.png
-	$(BIN)/sempnbv scenes show test --out $(DEMO_OUT)/test_scene.png
-	@echo "demo outputs: $(DEMO_OUT)/plants_test_sheet.png (contact sheet), $(DEMO_OUT)/test_scene.png (scene preview)"
+	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --planner even:38,even:11,even:4,whole,semp \
+		--out $(DEMO_OUT)/nbv
+	$(BIN)/sempnbv compare $(DEMO_OUT)/nbv --out $(DEMO_OUT)/report
+	@echo "demo report: $(DEMO_OUT)/report/report.md (figures beside it; fused clouds under $(DEMO_OUT)/nbv/clouds)"
 
 test: setup
 	$(BIN)/python -m pytest -q

@@ -30,7 +30,7 @@ completion_train:
   # Chamfer on 8,192 points; the range is the machine's load) ≈ 4–7 min per epoch, plus ≈ 20 s validation;
   # 4 epochs ≈ 5.4k sample-updates. Cosine with a higher lr than the paper's, as suits a short run.
   model: tiny
-  epochs: 4
+  epochs: 6
   batch_size: 8
   lr: 5.0e-4
   schedule: cosine
@@ -40,13 +40,14 @@ completion_train:
   clip_grad_norm: 10.0
   val_every: 1
   val_max_pairs: 150
-  threads: 1
+  threads: 2
   seed: 0
   chamfer_subsample: 8192
 nbv:
-  # `make demo` (even:11, whole and semp on the 12 test plants, one seed) takes ≈ 10 CPU-minutes, i.e. ≈ 5 min
-  # on 2 free cores (bench/results/nbv.json): 480 × 270 like the quick dataset (same field of view), ground
-  # truth sampled at 2 points/mm². More seeds: --seeds N (each re-rolls the target's yaw and neighbours).
+  # `make demo` (even:11, whole and semp on the 12 test plants, one seed) takes ≈ 7–11 CPU-minutes, ≈ 4–6 min
+  # on 2 free cores (bench/results/nbv.json: per plant ≈ 4 s set-up + 1 s even-8 + 18 s WholeNBV-8 + 31 s
+  # SemP-NBV-8): 480 × 270 like the quick dataset (same field of view), ground truth at 2 points/mm².
+  # More seeds: --seeds N (each re-rolls the target's yaw and its neighbours) multiplies the time by N.
   planners: [even:11, whole, semp]
   views: 8
   seeds: 1

@@ -26,6 +26,8 @@ class PlannerOptions(_Strict):
         "reconstructed", description="SemP-NBV organ choice: |P_n|/|P_i| (authors' code) or |P_n|/|P_p| (paper)")
     pn_margin_m: float = Field(0.002, ge=0.0, le=0.05, description="P_n margin (2 mm in the authors' code)")
     pn_voxel_m: float = Field(0.001, gt=0.0, le=0.02, description="P_n voxel size")
+    pn_max_points: int = Field(1500, ge=0, le=100000, description="FPS-reduce P_n to this many points before the "
+                               "HPR search (0 = no cap, as the authors); the hull cost grows with |P_n|")
     volumetric_voxel_m: float = Field(0.005, gt=0.0, le=0.05, description="voxel size of the volumetric map")
     oracle_extra_candidates: int = Field(0, ge=0, le=2000,
                                          description="random hemisphere poses added to the oracle's grid")

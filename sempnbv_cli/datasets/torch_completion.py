@@ -91,15 +91,18 @@ class CompletionH5Dataset(Dataset):
     sample_rng(seed, epoch, row); call `set_epoch(e)` before each epoch. `train=False`: partial
     `EVAL_PARTIAL`, no mirroring, upsampling from sample_rng(seed, EVAL_STREAM, row). `classes` filters
     rows by pair class; `max_pairs` keeps k of them, evenly spread over the file (all classes and scenes).
+    `centre=True` translates both clouds so that the chosen partial's bounding-box centre is the origin (what
+    `Completer.preprocess` does at inference; Chamfer distances are unchanged by the shift).
     The schema is validated here (InputError)."""
 
     def __init__(self, path: str | Path, split: str, classes: Sequence[str] | None = None, train: bool = True,
-                 seed: int = 0, mirror: bool = True, n_input: int = N_INPUT, max_pairs: int | None = None):
+                 seed: int = 0, mirror: bool = True, n_input: int = N_INPUT, max_pairs: int | None = None,
+                 centre: bool = True):
         if split not in SPLITS:
             raise InputError(f"split {split!r}: expected one of {', '.join(SPLITS)}")
         self.path = Path(path)
         self.split, self.train, self.seed, self.mirror, self.n_input = split, train, int(seed), mirror, n_input
-        self.epoch = 0
+        self.epoch, self.centre = 0, centre
         with open_dataset(self.path, COMPLETION) as f:
             n = split_length(f, split)
             cls = decode(f[split]["class"][:]) if n else []
@@ -174,6 +177,11 @@ class CompletionH5Dataset(Dataset):
             raise InputError(f"{self.path}: {self.split} row {row}: partial {k} is empty")
         partial = pcn_upsample(partials[k, :n], self.n_input, rng)
         complete = np.asarray(complete, dtype=np.float32)
+        if self.centre:
+            # the partial's bounding-box centre goes to the origin (both clouds, same shift), exactly as
+            # Completer.preprocess does with world-frame clouds: training and inference see the same inputs
+            c = (0.5 * (partials[k, :n].min(axis=0) + partials[k, :n].max(axis=0))).astype(np.float32)
+            partial, complete = partial - c, complete - c
         if self.train and self.mirror:
             signs = mirror_choice(rng)
             partial, complete = mirror(partial, signs), mirror(complete, signs)

@@ -32,7 +32,6 @@ from sempnbv_cli.episodes.results import (
     visibility_path,
     write_csv,
     write_episode_json,
-    write_points_ply,
 )
 from sempnbv_cli.episodes.targets import TargetPlant, build_target_geometry, resolve_targets
 from sempnbv_cli.episodes.visibility import (
@@ -43,6 +42,7 @@ from sempnbv_cli.episodes.visibility import (
 )
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.manifest import RunRecord, sha256_file
+from sempnbv_cli.io.ply import write_points_ply
 from sempnbv_cli.planners import PlannerSpec, make_planner, parse_planner_list
 from sempnbv_cli.plants.library import PlantCache
 from sempnbv_cli.robot.arm import ArmModel
@@ -151,7 +151,7 @@ def _finished(out: Path, key: EpisodeKey, ckpt_sha: str | None) -> bool:
 
 
 def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[PlannerInfo], out: str,
-          cache_dir: str | None, ckpt: str | None, ckpt_sha: str | None, k_max: int,
+          cache_dir: str | None, ckpt: str | None, ckpt_sha: str | None, k_max: int, timing: SystemTimeModel,
           on_done: Callable[[str], None] | None = None) -> list[str]:
     """Worker entry point (picklable): build the (plant, seed) scene, load or compute its visibility, run the
     given episodes, write their files. Returns the names of the episodes run (and, in-process, reports each one
@@ -164,7 +164,6 @@ def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[Planner
     vpath = visibility_path(out_dir, target.plant_id, seed)
     vis = load_visibility(vpath)
     arm = ArmModel(cfg.arm, geom.centre_world)
-    timing = SystemTimeModel.fit_to_paper(cfg.arm)
     if vis is None:
         reach = arm.is_reachable if cfg.arm.check_reachability else (lambda _T: True)
         vis = compute_visibility(camera, gt, geom.centre_world, cfg, reach, k_max)
@@ -247,7 +246,7 @@ def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_d
             todo.setdefault((targets.index(key.target), key.seed), []).append(key.planner)
     n_workers = (cfg.workers if workers is None else workers) or (os.cpu_count() or 1)
     common = (str(out_dir), None if cache_dir is None else str(cache_dir), None if ckpt is None else str(ckpt),
-              ckpt_sha, k_max)
+              ckpt_sha, k_max, SystemTimeModel.fit_to_paper(cfg.arm))  # the fit depends on cfg.arm only
     cfg_json = cfg.model_dump(mode="json")
 
     def finished(names: list[str]) -> None:

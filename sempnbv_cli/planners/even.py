@@ -15,8 +15,9 @@ import numpy as np
 
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.planners.base import PlanContext, PlanResult
-from sempnbv_cli.sensors.poses import look_at, look_at_batch
-from sempnbv_cli.sensors.samplers import hemisphere_grid, spherical_to_cartesian
+from sempnbv_cli.robot.arm import lift_on_meridian
+from sempnbv_cli.sensors.poses import look_at_batch
+from sempnbv_cli.sensors.samplers import hemisphere_grid
 
 #: The paper's grid: 5 polar rows × 16 azimuth columns, flat indices 0 … 79.
 GRID_ROWS, GRID_COLS = 5, 16
@@ -66,18 +67,17 @@ def paper_grid_poses(centre_world: np.ndarray, radius_m: float) -> np.ndarray:
 def move_up_meridian(centre_world: np.ndarray, target_world: np.ndarray, radius_m: float, phi_rad: float,
                      theta_rad: float, is_reachable, step_deg: float = MERIDIAN_STEP_DEG
                      ) -> tuple[np.ndarray | None, float, int]:
-    """The first reachable pose at polar angle φ, φ − 1°, φ − 2°, … ≥ 0 on azimuth θ, looking at `target_world`.
+    """The first reachable pose at polar angle φ, φ − 1°, φ − 2°, … ≥ 0 on azimuth θ, looking at `target_world`
+    (the arm model's `lift_on_meridian`, which also builds the calibrated time model's sequences).
 
     Returns (T_world_cam (4,4) or None if none is reachable, degrees moved, poses tried)."""
-    centre = np.asarray(centre_world, float)
+    T, moved_rad = lift_on_meridian(is_reachable, centre_world, radius_m, phi_rad, theta_rad, target_world,
+                                    math.radians(step_deg))
     n_steps = int(math.floor(math.degrees(phi_rad) / step_deg + 1e-9))
-    for i in range(n_steps + 1):
-        phi = phi_rad - math.radians(i * step_deg)
-        eye = centre + spherical_to_cartesian(radius_m, np.array([phi]), np.array([theta_rad]))[0]
-        T = look_at(eye, target_world)
-        if is_reachable(T):
-            return T, i * step_deg, i + 1
-    return None, n_steps * step_deg, n_steps + 1
+    if T is None:
+        return None, n_steps * step_deg, n_steps + 1
+    i = int(round(math.degrees(moved_rad) / step_deg))
+    return T, i * step_deg, i + 1
 
 
 class EvenSpacePlanner:

@@ -41,7 +41,8 @@ class SegmentPlan:
     """The pipeline's result for one cloud (the whole plant or one organ).
 
     n_observed: |observed| (fused points, 1 mm voxels); input_xyz P_i (M,3), pred_xyz P_p (K,3), pn_xyz P_n
-    (the points scored; ≤ 2,000 points of P_p if the fallback applied); n_new |P_n| before any fallback;
+    (the points scored: FPS-capped at options.pn_max_points, or ≤ 2,000 points of P_p if the fallback applied);
+    n_new |P_n| before any cap or fallback;
     candidates, scores; order (14,) candidate indices by score; fallback: None or 'pn-from-prediction';
     timings_s per TIMING_KEYS."""
 
@@ -72,6 +73,9 @@ def plan_segment(name: str, observed_xyz: np.ndarray, completer: Any, options: P
     n_new, fallback = len(pn), None
     if n_new < MIN_NEW_POINTS:
         pn, fallback = pred[farthest_point_sampling(pred, MAX_INPUT_POINTS)], "pn-from-prediction"
+    elif options.pn_max_points and n_new > options.pn_max_points:
+        # an even subsample keeps the candidates' score ranking; n_new (the organ ratio) stays the full count
+        pn = pn[farthest_point_sampling(pn, options.pn_max_points)]
     cands = candidate_set(pn, radius_m)
     t2 = time.perf_counter()
     scores = score_candidates(inp, pn, cands, search, options, const_radius_m)

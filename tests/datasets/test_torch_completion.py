@@ -93,7 +93,7 @@ def test_mirror_choices_have_equal_probability_and_flip_x_and_y_only():
 
 
 def test_training_items_mirror_partial_and_gt_together(h5):
-    ds = CompletionH5Dataset(h5, "train", train=True, seed=3)
+    ds = CompletionH5Dataset(h5, "train", train=True, seed=3, centre=False)
     complete, partials, counts = ds.read(0)
     seen = set()
     for epoch in range(12):
@@ -109,6 +109,24 @@ def test_training_items_mirror_partial_and_gt_together(h5):
         assert hits
         seen.add(tuple(np.round(signs).astype(int)))
     assert len(seen) >= 3
+
+
+def test_items_are_centred_on_the_partial_bounding_box_like_the_completer(h5):
+    """centre=True shifts partial and GT by the same vector: the partial's bbox centre (what Completer.preprocess
+    subtracts from a world-frame cloud), so every pairwise offset between partial and GT is kept."""
+    raw = CompletionH5Dataset(h5, "train", train=False, seed=3, centre=False)
+    cen = CompletionH5Dataset(h5, "train", train=False, seed=3)
+    assert len(cen) > 0
+    for i in range(len(cen)):
+        a, b = raw[i], cen[i]
+        p = b["partial"].numpy()
+        np.testing.assert_allclose(0.5 * (p.min(axis=0) + p.max(axis=0)), 0.0, atol=1e-6)
+        shift = a["partial"].numpy() - p
+        np.testing.assert_allclose(shift, shift[:1].repeat(len(shift), 0), atol=1e-6)
+        np.testing.assert_allclose(a["complete"].numpy() - b["complete"].numpy(),
+                                   shift[:1].repeat(len(b["complete"]), 0), atol=1e-6)
+        np.testing.assert_allclose(shift[0], 0.5 * (a["partial"].numpy().min(0) + a["partial"].numpy().max(0)),
+                                   atol=1e-6)
 
 
 def test_items_are_a_function_of_seed_epoch_row_only(h5):
@@ -131,7 +149,7 @@ def test_items_are_a_function_of_seed_epoch_row_only(h5):
 
 
 def test_eval_items_use_partial_zero_without_mirroring_and_filter_classes(h5):
-    ds = CompletionH5Dataset(h5, "train", classes=("leaf", "stem"), train=False)
+    ds = CompletionH5Dataset(h5, "train", classes=("leaf", "stem"), train=False, centre=False)
     assert len(ds) == 2 and ds.classes == ["leaf", "stem"] and ds.rows == [1, 2]
     complete, partials, counts = ds.read(0)
     item = ds[0]

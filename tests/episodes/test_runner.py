@@ -10,6 +10,7 @@ from sempnbv_cli.episodes.results import read_csv
 from sempnbv_cli.episodes.runner import DEFAULT_CKPT, PlannerInfo, resolve_checkpoint, run_nbv
 from sempnbv_cli.errors import ConfigError, InputError
 from sempnbv_cli.geometry.types import LABEL_COLORS
+from sempnbv_cli.io.manifest import sha256_file
 from sempnbv_cli.io.ply import read_ply
 from sempnbv_cli.planners import parse_planner_spec
 
@@ -136,3 +137,29 @@ def test_missing_checkpoint_and_stereo_depth_are_clear_errors(tmp_path):
             resolve_checkpoint(tiny_config(), [whole])
     with pytest.raises(ConfigError, match="not available yet"):
         run_nbv(tiny_config(depth_source="stereo"), tmp_path)
+
+
+def _random_tiny_checkpoint(path, seed):
+    import torch
+
+    from sempnbv_cli.models.completion import COMPLETION_CONFIGS, build_completion_model
+    from sempnbv_cli.training.checkpoint import plain, save_checkpoint
+
+    torch.manual_seed(seed)
+    cfg = COMPLETION_CONFIGS["tiny"]
+    return save_checkpoint(path, {"model_name": "tiny", "model_config": plain(cfg),
+                                  "model_state": build_completion_model(cfg).state_dict()})
+
+
+def test_completion_planners_get_the_model_and_record_its_checkpoint(tmp_path, plant_cache_dir):
+    ckpt = _random_tiny_checkpoint(tmp_path / "a.pt", 0)
+    cfg = tiny_config(species=["T"], planners=["even:27", "pred:r1000"], ckpt=str(ckpt))
+    run_nbv(cfg, tmp_path / "run", cache_dir=plant_cache_dir)
+    steps = [r for r in read_csv(tmp_path / "run" / "steps.csv") if r["planner"] == "pred:r1000"]
+    assert len(steps) == 3 and all(float(r["completion_s"]) > 0 for r in steps[1:])
+    assert steps[1]["organ"] == "whole" and float(steps[1]["radius_m"]) == 1000.0
+    rec = json.loads((tmp_path / "run" / "episodes" / "taro-0__pred-r1000__s0.json").read_text())
+    assert rec["ckpt_sha256"] == sha256_file(ckpt)
+    other = _random_tiny_checkpoint(tmp_path / "b.pt", 1)
+    with pytest.raises(InputError, match="another completion checkpoint"):
+        run_nbv(cfg.model_copy(update={"ckpt": str(other)}), tmp_path / "run", cache_dir=plant_cache_dir)

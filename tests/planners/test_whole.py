@@ -133,3 +133,18 @@ def test_no_new_points_falls_back_to_the_prediction():
     res = WholeNBVPlanner(None, FAST).plan(ctx)
     assert res.info["fallback"] == "pn-from-prediction" and res.info["n_new"] < 10
     assert res.T_world_cam is not None and max(res.info["scores"]) > 0
+
+
+def test_pn_cap_subsamples_the_scored_points_but_keeps_the_count_and_the_choice():
+    """options.pn_max_points FPS-reduces P_n before the HPR search: the scored set shrinks to the cap, n_new
+    stays |P_n| (the SemP-NBV organ ratio), and the half-observed sphere still gets a view of its hidden side."""
+    ctx = _ctx()
+    full = plan_segment("whole", ctx.observed.xyz, FakeCompleter(_sphere(N_PRED)),
+                        FAST.model_copy(update={"pn_max_points": 0}), 0.4, "log-grid")
+    capped_opts = FAST.model_copy(update={"pn_max_points": 300})
+    capped = plan_segment("whole", ctx.observed.xyz, FakeCompleter(_sphere(N_PRED)), capped_opts, 0.4, "log-grid")
+    assert len(full.pn_xyz) > 300 and len(capped.pn_xyz) == 300
+    assert capped.n_new == full.n_new == len(full.pn_xyz)
+    assert {tuple(p) for p in capped.pn_xyz.round(9)} <= {tuple(p) for p in full.pn_xyz.round(9)}
+    res = WholeNBVPlanner(None, capped_opts).plan(_ctx(options=capped_opts))
+    assert camera_centre(res.T_world_cam)[0] < CENTRE[0] - 0.25

@@ -69,7 +69,7 @@ def test_full_report_numbers(tmp_path):
     assert md.count("already read from an earlier run") == 4
     # system time beside the paper's figures
     st = md.split("## System time")[1].split("## ")[0]
-    assert "| even:11 | 8 | 98.0 ± 0.0 | 0.10 | 7.0 | 100.2 |" in st and "100.2" in st and "234.2" in st and "145.7" in st
+    assert "| even:11 | 8 | 98.0 ± 0.0 | 0.10 | 7.0 | 100.2 |" in st and "234.2" in st and "145.7" in st
     assert "clouds/taro-0__oracle__s1.ply" in md
 
 
