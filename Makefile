@@ -54,6 +54,9 @@ bench: setup
 	$(BIN)/python bench/bench_render.py
 	$(BIN)/python bench/bench_datasets.py
 	$(BIN)/python bench/bench_completion.py
+	$(BIN)/python bench/bench_robot.py
+	$(BIN)/python bench/bench_hpr.py
+	$(BIN)/python bench/bench_nbv.py
 
 # The shipped completion model: quick dataset (≈ 20 min on 2 cores), tiny AdaPoinTr (≈ 30 min), export, Table I.
 # Every step resumes where a killed run stopped.

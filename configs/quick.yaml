@@ -25,10 +25,10 @@ dataset:
   stereo:
     pairs_per_scene: 12
 completion_train:
-  # tiny AdaPoinTr (1.78 M parameters) from scratch in ≤ 30 min on 2 cores (reference/completion.md §8,
-  # bench/results/completion.json): ≈ 1,350 train pairs / 8 = 170 steps × 1.5–2.6 s (one thread, loss
-  # Chamfer on 8,192 points; the range is the machine's load) ≈ 4–7 min per epoch, plus ≈ 20 s validation;
-  # 4 epochs ≈ 5.4k sample-updates. Cosine with a higher lr than the paper's, as suits a short run.
+  # tiny AdaPoinTr (1.78 M parameters) from scratch in ≤ 30 min on 2 cores (reference/completion.md §8):
+  # 1,368 train pairs / 8 = 171 steps × ≈ 1 s (two threads, loss Chamfer on 8,192 points) ≈ 3 min per epoch
+  # including validation on 150 val pairs; 6 epochs took 19.4 min (2026-12-15, 2 cores, light load), ≈ 8.2k
+  # sample-updates. Cosine with a higher lr than the paper's, as suits a short run.
   model: tiny
   epochs: 6
   batch_size: 8

@@ -126,6 +126,8 @@ def eval_completion(
     device: DeviceOpt = "cpu",
     max_pairs: Annotated[int | None, typer.Option(help="Evaluate at most this many pairs per class.")] = None,
     baseline: Annotated[bool, typer.Option(help="Also evaluate the trivial baseline (input upsampled).")] = True,
+    figure: Annotated[bool, typer.Option(help="Also draw predictions.png: input, prediction and ground truth of "
+                                              "one whole-plant pair per species (combined model).")] = True,
 ) -> None:
     """Evaluate completion checkpoints like the paper's Table I: F-Score@1 cm, CD-l1 and CD-l2 (×1000) per
     class on the test split, beside a trivial baseline and the paper's values."""
@@ -158,9 +160,18 @@ def eval_completion(
         js, md = write_table(result, out_dir)
         record.add_output(js)
         record.add_output(md)
+        png = None
+        if figure and ckpt is not None:
+            from sempnbv_cli.models.completion.inference import Completer
+            from sempnbv_cli.training.figures import prediction_figure
+
+            png = prediction_figure(Completer.from_checkpoint(ckpt, device, cfg.threads), data,
+                                    out_dir / "predictions.png", split)
+            if png is not None:
+                record.add_output(png)
         record.finish(rows={k: v.get("overall") for k, v in result["rows"].items()})
         console.print(md.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
-        out_console.print(f"table: {md}; json: {js}")
+        out_console.print(f"table: {md}; json: {js}" + (f"; figure: {png}" if png is not None else ""))
 
 
 def export_completion(

@@ -28,6 +28,9 @@ class PlannerOptions(_Strict):
     pn_voxel_m: float = Field(0.001, gt=0.0, le=0.02, description="P_n voxel size")
     pn_max_points: int = Field(1500, ge=0, le=100000, description="FPS-reduce P_n to this many points before the "
                                "HPR search (0 = no cap, as the authors); the hull cost grows with |P_n|")
+    revisit_min_deg: float = Field(20.0, ge=0.0, le=90.0, description="predictive planners skip candidates whose "
+                                   "direction from the plant point is within this angle of a captured view "
+                                   "(0 = the authors' planner, which may re-pick a view it has taken)")
     volumetric_voxel_m: float = Field(0.005, gt=0.0, le=0.05, description="voxel size of the volumetric map")
     oracle_extra_candidates: int = Field(0, ge=0, le=2000,
                                          description="random hemisphere poses added to the oracle's grid")

@@ -90,17 +90,39 @@ def min_camera_z(observed_xyz: np.ndarray) -> float:
     return max(GROUND_CLEARANCE_M, float(xyz[:, 2].min())) if len(xyz) else GROUND_CLEARANCE_M
 
 
+def near_captured(T_ranked: np.ndarray, ctx: PlanContext) -> np.ndarray:
+    """(K,) bool: the camera's direction from the plant point is within options.revisit_min_deg of a captured
+    camera's (all False when the option is 0)."""
+    if ctx.options.revisit_min_deg <= 0 or len(ctx.captured_T_world_cam) == 0:
+        return np.zeros(len(T_ranked), dtype=bool)
+    centre = np.asarray(ctx.centre_world, float)
+
+    def unit(T: np.ndarray) -> np.ndarray:
+        d = np.asarray(T)[:, :3, 3] - centre
+        return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+
+    cos = unit(T_ranked) @ unit(ctx.captured_T_world_cam).T                                # (K, captured)
+    return cos.max(axis=1) > np.cos(np.radians(ctx.options.revisit_min_deg))
+
+
 def choose_reachable(T_ranked: np.ndarray, ctx: PlanContext, z_min: float) -> tuple[int | None, int, int]:
-    """First pose of `T_ranked` (K,4,4) whose camera is above z_min and that the arm reaches. Returns (its
-    index in T_ranked or None, how many reachability checks ran, how many poses were below z_min)."""
+    """First pose of `T_ranked` (K,4,4) whose camera is above z_min, is not a revisit (options.revisit_min_deg)
+    and that the arm reaches; if every such pose is a revisit, revisits are allowed. Returns (its index in
+    T_ranked or None, how many reachability checks ran, how many poses were below z_min)."""
     tried = low = 0
-    for i, T in enumerate(T_ranked):
-        if T[2, 3] <= z_min:
-            low += 1
-            continue
-        tried += 1
-        if ctx.is_reachable(T):
-            return i, tried, low
+    revisit = near_captured(T_ranked, ctx)
+    for allow_revisits in (False, True):
+        for i, T in enumerate(T_ranked):
+            if T[2, 3] <= z_min:
+                low += 0 if allow_revisits else 1
+                continue
+            if revisit[i] != allow_revisits:
+                continue
+            tried += 1
+            if ctx.is_reachable(T):
+                return i, tried, low
+        if not revisit.any():
+            break
     return None, tried, low
 
 

@@ -148,3 +148,24 @@ def test_pn_cap_subsamples_the_scored_points_but_keeps_the_count_and_the_choice(
     assert {tuple(p) for p in capped.pn_xyz.round(9)} <= {tuple(p) for p in full.pn_xyz.round(9)}
     res = WholeNBVPlanner(None, capped_opts).plan(_ctx(options=capped_opts))
     assert camera_centre(res.T_world_cam)[0] < CENTRE[0] - 0.25
+
+
+def test_revisit_exclusion_skips_candidates_near_captured_views():
+    """With options.revisit_min_deg, a candidate within that angle of a captured view is passed over (the next
+    admissible one is taken); if all are revisits, the best revisit is still taken."""
+    from sempnbv_cli.planners.whole import choose_reachable, near_captured
+    from sempnbv_cli.sensors.poses import look_at
+
+    eyes = CENTRE + 0.4 * np.array([[-1.0, 0, 0], [0, -1.0, 0], [1.0, 0, 0]])
+    T = np.stack([look_at(e, CENTRE) for e in eyes])
+    opts = FAST.model_copy(update={"revisit_min_deg": 20.0})
+    captured = look_at(CENTRE + 0.4 * np.array([-0.98, 0.2, 0.0]) / np.hypot(0.98, 0.2), CENTRE)[None]   # 11.5°
+    ctx = _ctx(options=opts)
+    ctx.captured_T_world_cam = captured
+    np.testing.assert_array_equal(near_captured(T, ctx), [True, False, False])
+    assert choose_reachable(T, ctx, 0.0)[0] == 1
+    ctx.captured_T_world_cam = T                                      # everything captured: take the best anyway
+    assert choose_reachable(T, ctx, 0.0)[0] == 0
+    ctx.options = FAST.model_copy(update={"revisit_min_deg": 0.0})   # off: the authors' behaviour
+    ctx.captured_T_world_cam = captured
+    assert choose_reachable(T, ctx, 0.0)[0] == 0

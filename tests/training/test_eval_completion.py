@@ -107,6 +107,9 @@ def test_cli_train_then_eval(data, tmp_path):
     res = json.loads((out / "eval" / "table1.json").read_text())
     assert set(res["rows"]) == {"combined"} and (out / "eval" / "table1.md").is_file()
     assert (out / "eval" / "manifest.json").is_file() and (out / "eval" / "resolved_config.yaml").is_file()
+    from sempnbv_cli.training.figures import pick_pairs
+
+    assert pick_pairs(data, "test") and (out / "eval" / "predictions.png").is_file() and "figure:" in r.output
     # --individual PATH takes the class from a single-class run
     single = tmp_path / "single.pt"
     _untrained(single, ("stem",))
@@ -123,3 +126,18 @@ def test_cli_train_then_eval(data, tmp_path):
     assert r.exit_code == 2 and "CLASS=PATH" in r.output
     r = runner.invoke(app, ["eval-completion", "--data", str(data), "--ckpt", str(tmp_path / "nope.pt")])
     assert r.exit_code == 2 and "checkpoint not found" in r.output
+
+
+def test_figure_pairs_are_the_first_whole_pair_of_each_species(data):
+    import h5py
+
+    from sempnbv_cli.training.figures import pick_pairs
+
+    with h5py.File(data) as f:
+        cls = [c.decode() for c in f["test"]["class"][:]]
+        sp = [c.decode() for c in f["test"]["species"][:]]
+    expected = {}
+    for row in range(len(cls)):
+        if cls[row] == "whole":
+            expected.setdefault(sp[row], row)
+    assert pick_pairs(data, "test") == list(expected.items())

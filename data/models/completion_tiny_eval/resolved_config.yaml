@@ -1,6 +1,6 @@
 completion_train:
   model: tiny
-  epochs: 4
+  epochs: 6
   batch_size: 8
   lr: 0.0005
   schedule: cosine
@@ -10,7 +10,7 @@ completion_train:
   clip_grad_norm: 10.0
   val_every: 1
   val_max_pairs: 150
-  threads: 1
+  threads: 2
   workers: 0
   seed: 0
   chamfer_subsample: 8192
