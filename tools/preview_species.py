@@ -16,7 +16,7 @@ from sempnbv_cli.plants.pot import PotGeometry, pot_mesh
 from sempnbv_cli.render.preview import plant_views
 
 name = sys.argv[1]
-out = sys.argv[2] if len(sys.argv) > 2 else f"/tmp/{name}.png"
+out = sys.argv[2] if len(sys.argv) > 2 else f"{name}.png"
 n_var = int(sys.argv[3]) if len(sys.argv) > 3 else 3
 mod = importlib.import_module(f"sempnbv_cli.plants.species.{name}")
 tiles = []

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import zlib
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -31,6 +30,7 @@ from sempnbv_cli.scenes.spec import SceneSpec
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics, intrinsics_preset
 from sempnbv_cli.sensors.samplers import sample_dataset_views
 from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
+from sempnbv_cli.workers import single_threaded_workers
 
 
 def camera(cfg: DatasetConfig) -> CameraIntrinsics:
@@ -166,22 +166,14 @@ def build_dataset(cfg: DatasetConfig, scenes: list[SceneSpec], out_dir: str | Pa
                 progress(s.id)
     else:
         # one BLAS/Embree thread per worker: processes, not threads, share the cores
-        env = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-        os.environ.update({k: "1" for k in env})
-        try:
-            with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-                futures = [pool.submit(_build_shard_files, s.to_json(), cfg_json, str(shard_dir), cache, 1)
-                           for s in todo]
-                for fut in as_completed(futures):
-                    sid = fut.result()
-                    if progress is not None:
-                        progress(sid)
-        finally:
-            for k, v in env.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
+        with single_threaded_workers(), ProcessPoolExecutor(max_workers=workers,
+                                                            mp_context=get_context("spawn")) as pool:
+            futures = [pool.submit(_build_shard_files, s.to_json(), cfg_json, str(shard_dir), cache, 1)
+                       for s in todo]
+            for fut in as_completed(futures):
+                sid = fut.result()
+                if progress is not None:
+                    progress(sid)
     return merge_shards(cfg, scenes, out, sha)
 
 

@@ -47,6 +47,7 @@ from sempnbv_cli.planners import PlannerSpec, make_planner, parse_planner_list
 from sempnbv_cli.plants.library import PlantCache
 from sempnbv_cli.robot.arm import ArmModel
 from sempnbv_cli.robot.timing import SystemTimeModel
+from sempnbv_cli.workers import single_threaded_workers
 
 #: The shipped completion model (repository `data/models/`), used when nbv.ckpt is not set.
 DEFAULT_CKPT = Path(sempnbv_cli.__file__).resolve().parent.parent / "data" / "models" / "completion_tiny.pt"
@@ -196,21 +197,6 @@ def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[Planner
     return done
 
 
-def _with_single_threaded_libs(fn: Callable[[], Any]) -> Any:
-    """Run fn with OMP/BLAS pinned to one thread, so worker processes share the cores instead of fighting."""
-    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-    env = {k: os.environ.get(k) for k in names}
-    os.environ.update(dict.fromkeys(names, "1"))
-    try:
-        return fn()
-    finally:
-        for k, v in env.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_dir: str | Path | None = None,
             progress: Progress | None = None, record: RunRecord | None = None) -> NBVRun:
     """Run (or resume) every episode of `cfg` into `out`; write steps.csv, episodes.csv, bounds.csv and the
@@ -259,8 +245,8 @@ def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_d
         for (ti, seed), plist in todo.items():
             _unit(cfg_json, targets[ti], seed, plist, *common, on_done=lambda name: finished([name]))
     else:
-        _with_single_threaded_libs(lambda: _run_pool(cfg_json, targets, todo, common, n_workers, out_dir,
-                                                     finished))
+        with single_threaded_workers():
+            _run_pool(cfg_json, targets, todo, common, n_workers, out_dir, finished)
     _write_tables(run, keys, targets, seeds)
     for p in (run.steps_csv, run.episodes_csv, run.bounds_csv):
         record.add_output(p)
