@@ -106,6 +106,18 @@ def _as_pair(a, b) -> tuple[np.ndarray, np.ndarray] | tuple[torch.Tensor, torch.
     return np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
 
 
+def _prepared_pair(a, b, ignore_zeros: bool):
+    """Both clouds as one array type, validated as single (N,3) clouds, zero points dropped if asked."""
+    a, b = _as_pair(a, b)
+    _check_cloud(a, "a", batched=False)
+    _check_cloud(b, "b", batched=False)
+    if ignore_zeros:
+        a, b = _drop_zero_points(a), _drop_zero_points(b)
+        _check_cloud(a, "a without zero points", batched=False)
+        _check_cloud(b, "b without zero points", batched=False)
+    return a, b
+
+
 def chamfer_l1(a, b, *, ignore_zeros: bool = False) -> float | torch.Tensor:
     """PoinTr's CD-l1 × 1000 between clouds a (N,3) and b (M,3) in metres: the mean of the two directed mean
     nearest-neighbour distances, × 1000 (so millimetres for metric clouds).
@@ -114,13 +126,7 @@ def chamfer_l1(a, b, *, ignore_zeros: bool = False) -> float | torch.Tensor:
     differentiable with respect to both clouds (ε = :data:`SQRT_EPS_M2` inside the square root).
     ``ignore_zeros=True`` reproduces PoinTr's metric path at batch 1, which drops points whose coordinates sum
     to exactly 0 before matching."""
-    a, b = _as_pair(a, b)
-    _check_cloud(a, "a", batched=False)
-    _check_cloud(b, "b", batched=False)
-    if ignore_zeros:
-        a, b = _drop_zero_points(a), _drop_zero_points(b)
-        _check_cloud(a, "a without zero points", batched=False)
-        _check_cloud(b, "b without zero points", batched=False)
+    a, b = _prepared_pair(a, b, ignore_zeros)
     if _is_tensor(a):
         d_ab, d_ba = _matched_sq_dists(a[None], b[None])
         return ((d_ab + SQRT_EPS_M2).sqrt().mean() + (d_ba + SQRT_EPS_M2).sqrt().mean()) * 500.0
@@ -133,13 +139,7 @@ def chamfer_l2(a, b, *, ignore_zeros: bool = False) -> float | torch.Tensor:
 
     Float for NumPy inputs, differentiable 0-d tensor for torch inputs; ``ignore_zeros`` as in
     :func:`chamfer_l1`."""
-    a, b = _as_pair(a, b)
-    _check_cloud(a, "a", batched=False)
-    _check_cloud(b, "b", batched=False)
-    if ignore_zeros:
-        a, b = _drop_zero_points(a), _drop_zero_points(b)
-        _check_cloud(a, "a without zero points", batched=False)
-        _check_cloud(b, "b without zero points", batched=False)
+    a, b = _prepared_pair(a, b, ignore_zeros)
     if _is_tensor(a):
         d_ab, d_ba = _matched_sq_dists(a[None], b[None])
         return (d_ab.mean() + d_ba.mean()) * 1000.0
