@@ -95,7 +95,7 @@ def _individual(values: list[str] | None) -> dict[str, Path]:
         if sep and head in CLASSES:
             cls, path = head, Path(tail)
         else:
-            from sempnbv_cli.training.checkpoint import load_checkpoint
+            from sempnbv_cli.models.completion.checkpoint import load_checkpoint
 
             path = Path(v)
             trained = (load_checkpoint(path).get("train_config") or {}).get("classes") or []
@@ -182,7 +182,7 @@ def export_completion(
     """Write an inference-only copy of a training checkpoint (no optimiser, scheduler or RNG state): the file
     to ship or to pass to `run-nbv --ckpt`."""
     with user_errors(ctx):
-        from sempnbv_cli.training.checkpoint import export_weights
+        from sempnbv_cli.models.completion.checkpoint import export_weights
 
         path = export_weights(src, dst)
         out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")

@@ -33,7 +33,7 @@ from sempnbv_cli.datasets.torch_completion import CompletionH5Dataset
 from sempnbv_cli.errors import ConfigError, InputError
 from sempnbv_cli.io.atomic import write_json
 from sempnbv_cli.io.manifest import RunRecord
-from sempnbv_cli.training.checkpoint import (
+from sempnbv_cli.models.completion.checkpoint import (
     extract_state_dict,
     load_checkpoint,
     load_weights,

@@ -143,7 +143,7 @@ def _random_tiny_checkpoint(path, seed):
     import torch
 
     from sempnbv_cli.models.completion import COMPLETION_CONFIGS, build_completion_model
-    from sempnbv_cli.training.checkpoint import plain, save_checkpoint
+    from sempnbv_cli.models.completion.checkpoint import plain, save_checkpoint
 
     torch.manual_seed(seed)
     cfg = COMPLETION_CONFIGS["tiny"]

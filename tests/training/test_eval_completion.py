@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from sempnbv_cli.cli.app import app
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.training.checkpoint import load_checkpoint, plain, save_checkpoint
+from sempnbv_cli.models.completion.checkpoint import load_checkpoint, plain, save_checkpoint
 from sempnbv_cli.training.completion import build_model
 from sempnbv_cli.training.evaluate import (
     PAPER_TABLE_I,

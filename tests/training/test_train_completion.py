@@ -13,7 +13,7 @@ from synth_completion import write_synthetic
 from sempnbv_cli.config import CompletionTrainConfig, load_stage_config
 from sempnbv_cli.errors import ConfigError, InputError
 from sempnbv_cli.io.hdf5 import STEREO, H5Writer
-from sempnbv_cli.training.checkpoint import (
+from sempnbv_cli.models.completion.checkpoint import (
     FORMAT,
     extract_state_dict,
     load_checkpoint,

@@ -25,7 +25,7 @@ import torch
 from sempnbv_cli.datasets.torch_completion import N_INPUT, pcn_upsample
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.geometry.fps import farthest_point_sampling
-from sempnbv_cli.training.checkpoint import (
+from sempnbv_cli.models.completion.checkpoint import (
     FORMAT,
     extract_state_dict,
     load_weights,
