@@ -9,7 +9,7 @@ import numpy as np
 
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.geometry.types import LABEL_COLORS
-from sempnbv_cli.io.atomic import atomic_path
+from sempnbv_cli.io.atomic import write_png
 from sempnbv_cli.io.hdf5 import COMPLETION, SPLITS, decode, open_dataset, split_length
 
 
@@ -62,6 +62,21 @@ def _sample(f, index: int, split: str | None) -> tuple[str, int]:
     raise InputError(f"--index {index}: the file has {index - i} samples")
 
 
+def cloud_panel(fig, position: tuple[int, int, int], xyz: np.ndarray, colours, lo: np.ndarray, hi: np.ndarray,
+                title: str, elev: float = 25.0, point_size: float = 0.3, fontsize: int = 9) -> None:
+    """One 3-D scatter subplot of xyz (N,3) m at `position` (rows, cols, index), axes fixed to the box lo…hi
+    with true aspect ratio, so several panels of one figure share a scale."""
+    ax = fig.add_subplot(*position, projection="3d")
+    ax.scatter(xyz[:, 0], xyz[:, 1], xyz[:, 2], s=point_size, c=colours, depthshade=False)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(hi - lo + 1e-6)
+    ax.view_init(elev=elev, azim=-60)
+    ax.set_title(title, fontsize=fontsize)
+    ax.set_axis_off()
+
+
 def show_sample(path: str | Path, index: int, out: str | Path, split: str | None = None) -> Path:
     """A PNG of one sample: the 8 partials and the complete cloud coloured by organ (completion), or the
     left, right and disparity images (stereo)."""
@@ -83,15 +98,7 @@ def show_sample(path: str | Path, index: int, out: str | Path, split: str | None
             clouds = [(partial[k, :count[k]], psem[k, :count[k]], f"partial {k + 1} ({count[k]} pts)")
                       for k in range(len(count))] + [(complete, csem, f"complete ({len(complete)} pts)")]
             for k, (xyz, sem, name) in enumerate(clouds):
-                ax = fig.add_subplot(2, 5, k + 1, projection="3d")
-                ax.scatter(xyz[:, 0], xyz[:, 1], xyz[:, 2], s=0.3, c=LABEL_COLORS[sem] / 255.0, depthshade=False)
-                ax.set_xlim(lo[0], hi[0])
-                ax.set_ylim(lo[1], hi[1])
-                ax.set_zlim(lo[2], hi[2])
-                ax.set_box_aspect(hi - lo + 1e-6)
-                ax.view_init(elev=25, azim=-60)
-                ax.set_title(name, fontsize=9)
-                ax.set_axis_off()
+                cloud_panel(fig, (2, 5, k + 1), xyz, LABEL_COLORS[sem] / 255.0, lo, hi, name)
         else:
             title = f"stereo pair ({s} #{i}, scene {decode(g['scene'][i:i + 1])[0]})"
             left, right, disp, valid = g["left"][i], g["right"][i], g["disparity"][i], g["valid"][i]
@@ -108,8 +115,6 @@ def show_sample(path: str | Path, index: int, out: str | Path, split: str | None
                 ax.axis("off")
         fig.suptitle(title)
         fig.tight_layout()
-        out = Path(out)
-        with atomic_path(out) as tmp:
-            fig.savefig(tmp, format="png", dpi=90)
+        out = write_png(out, fig, dpi=90)
         plt.close(fig)
     return out

@@ -43,6 +43,13 @@ def write_json(path: str | Path, obj: Any) -> Path:
     return write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
 
 
+def write_png(path: str | Path, fig: Any, dpi: int = 100, **savefig_kwargs: Any) -> Path:
+    """Save a matplotlib figure as PNG atomically (the caller closes pyplot figures)."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi, **savefig_kwargs)
+    return Path(path)
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from sempnbv_cli.geometry.types import LABEL_COLORS, LABEL_NAMES, LabeledMesh
-from sempnbv_cli.io.atomic import atomic_path
+from sempnbv_cli.io.atomic import write_png
 from sempnbv_cli.render.preview import look_at_rays, ortho_rays, plant_views, shade_hits
 
 
@@ -20,8 +20,7 @@ def _legend_handles():
 def _save(fig, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
+    write_png(out, fig, dpi=100)
     plt.close(fig)
     return out
 

@@ -21,7 +21,7 @@ import numpy as np
 from sempnbv_cli.episodes.results import read_csv
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.eval.summary import equivalent_views, improvement_pct, mean_ci
-from sempnbv_cli.io.atomic import atomic_path, write_text
+from sempnbv_cli.io.atomic import write_png, write_text
 from sempnbv_cli.plants.library import SPECIES
 
 #: The paper's Table III: species id → (even-space points, WholeNBV points, improvement %) at 8 images.
@@ -190,9 +190,7 @@ class _Data:
 
 
 def _save(fig, path: Path) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-    return path
+    return write_png(path, fig, dpi=110, bbox_inches="tight")
 
 
 def _figure(nrows: int, ncols: int, size: tuple[float, float]):

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sempnbv_cli.io.atomic import atomic_path
+from sempnbv_cli.datasets.inspect import cloud_panel
+from sempnbv_cli.io.atomic import write_png
 from sempnbv_cli.io.hdf5 import COMPLETION, decode, open_dataset
 
 #: Points drawn per cloud (a random subset; scatter plots of 16,384 points per panel are slow and no clearer).
@@ -53,18 +54,9 @@ def prediction_figure(completer, data: str | Path, out: str | Path, split: str =
                                                      (gt, f"ground truth ({len(gt)})", "#2166ac")]):
                 if len(xyz) > DRAW_POINTS:
                     xyz = xyz[rng.choice(len(xyz), DRAW_POINTS, replace=False)]
-                ax = fig.add_subplot(len(pairs), 3, 3 * r + c + 1, projection="3d")
-                ax.scatter(xyz[:, 0], xyz[:, 1], xyz[:, 2], s=0.4, c=colour, depthshade=False)
-                ax.set_xlim(lo[0], hi[0])
-                ax.set_ylim(lo[1], hi[1])
-                ax.set_zlim(lo[2], hi[2])
-                ax.set_box_aspect(hi - lo + 1e-6)
-                ax.view_init(elev=20, azim=-60)
-                ax.set_title(f"{species}: {name}" if c == 0 else name, fontsize=8)
-                ax.set_axis_off()
+                cloud_panel(fig, (len(pairs), 3, 3 * r + c + 1), xyz, colour, lo, hi,
+                            f"{species}: {name}" if c == 0 else name, elev=20.0, point_size=0.4, fontsize=8)
     fig.tight_layout()
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=80)
+    out = write_png(out, fig, dpi=80)
     plt.close(fig)
     return out
