@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from synth_planning import CENTRE, FakeCompleter, fibonacci_sphere
 
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.hpr import hidden_point_removal
@@ -18,34 +19,17 @@ from sempnbv_cli.planners.whole import plan_segment
 from sempnbv_cli.sensors.poses import camera_centre, look_at, optical_axis
 from sempnbv_cli.sensors.samplers import top_down_pose
 
-CENTRE = np.array([0.0, 0.0, 0.30])
-
-
-def _sphere(n, radius=0.1):
-    i = np.arange(n) + 0.5
-    z = 1 - 2 * i / n
-    a = np.pi * (1 + 5 ** 0.5) * i
-    r = np.sqrt(1 - z * z)
-    return CENTRE + radius * np.column_stack([r * np.cos(a), r * np.sin(a), z])
-
-
-class FakeCompleter:
-    def __init__(self, pred):
-        self.pred = pred
-
-    def predict(self, pts):
-        return self.pred.astype(np.float32)
-
 
 def _ctx(reachable=lambda T: True, current=None):
-    dense = _sphere(6000)
+    dense = fibonacci_sphere(6000)
     obs = dense[dense[:, 0] > 0]                       # the +x half is observed
     n = len(obs)
     cur = top_down_pose(CENTRE) if current is None else current
     return PlanContext(step=1, n_views=8, centre_world=CENTRE, radius_m=0.4,
                        observed=LabeledPoints(obs, np.full(n, 2), np.ones(n)),
                        captured_T_world_cam=cur[None], is_reachable=reachable,
-                       rng=np.random.default_rng(0), options=PlannerOptions(), completer=FakeCompleter(_sphere(3000)))
+                       rng=np.random.default_rng(0), options=PlannerOptions(),
+                       completer=FakeCompleter(fibonacci_sphere(3000)))
 
 
 def test_parse_radius_arg():
@@ -64,7 +48,7 @@ def test_pred_nbv_uses_the_constant_radius():
     assert res.info["axis_radii_m"] == [1000.0] * 7 and res.info["n_hulls"] == 14
     # the score of the chosen view equals a direct HPR count of P_n behind P_i ∪ P_n at R = 1000
     inp = completion_input(ctx.observed.xyz)
-    pn = predicted_new_points(_sphere(3000), inp, 0.002, 0.001)
+    pn = predicted_new_points(fibonacci_sphere(3000), inp, 0.002, 0.001)
     vis = hidden_point_removal(np.vstack([inp, pn]), camera_centre(res.T_world_cam), 1000.0)
     assert res.info["score"] == int((vis >= len(inp)).sum()) == max(res.info["scores"])
     assert camera_centre(res.T_world_cam)[0] < -0.2                   # facing the unobserved half
@@ -73,7 +57,7 @@ def test_pred_nbv_uses_the_constant_radius():
 
 
 def test_ring_candidates_geometry():
-    pred = _sphere(2000) + [0, 0, 0.05] * np.linspace(0, 1, 2000)[:, None]   # a little taller than wide
+    pred = fibonacci_sphere(2000) + [0, 0, 0.05] * np.linspace(0, 1, 2000)[:, None]   # a little taller than wide
     eyes, poses = ring_candidates(pred)
     assert eyes.shape == (36, 3) and poses.shape == (36, 4, 4)
     c = pred.mean(0)
@@ -122,7 +106,7 @@ def test_pred_rings_plan_faces_unobserved_side_and_respects_reachability():
     ctx = _ctx()
     p = PredRingsPlanner(None, PlannerOptions())
     res = p.plan(ctx)
-    eyes, poses = ring_candidates(_sphere(3000))
+    eyes, poses = ring_candidates(fibonacci_sphere(3000))
     cand = res.info["candidate"]
     np.testing.assert_allclose(res.T_world_cam, poses[cand])
     assert set(res.timings_s) == set(TIMING_KEYS)

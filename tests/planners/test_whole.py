@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from synth_planning import CENTRE, FakeCompleter, fibonacci_sphere
 
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.types import LabeledPoints
@@ -9,47 +10,25 @@ from sempnbv_cli.planners.whole import GROUND_CLEARANCE_M, WholeNBVPlanner, min_
 from sempnbv_cli.sensors.poses import camera_centre, optical_axis
 from sempnbv_cli.sensors.samplers import top_down_pose
 
-CENTRE = np.array([0.0, 0.0, 0.30])
 FAST = PlannerOptions(log_grid_points=5, log_grid_refine=1)
 N_PRED = 2500
 
 
-def _sphere(n: int, radius: float = 0.1) -> np.ndarray:
-    """Fibonacci sphere of n points around CENTRE."""
-    i = np.arange(n) + 0.5
-    z = 1 - 2 * i / n
-    a = np.pi * (1 + 5 ** 0.5) * i
-    r = np.sqrt(1 - z * z)
-    return CENTRE + radius * np.column_stack([r * np.cos(a), r * np.sin(a), z])
-
-
-class FakeCompleter:
-    """Returns the whole sphere whatever the input; records the inputs it was given."""
-
-    def __init__(self, pred_xyz: np.ndarray) -> None:
-        self.pred_xyz = pred_xyz
-        self.inputs: list[np.ndarray] = []
-
-    def predict(self, points_xyz: np.ndarray) -> np.ndarray:
-        self.inputs.append(np.asarray(points_xyz))
-        return self.pred_xyz.astype(np.float32)
-
-
 def _ctx(reachable=lambda T: True, options=FAST) -> PlanContext:
     """The plant is a sphere whose +x half has been observed; the prediction is the full sphere."""
-    dense = _sphere(4000)
+    dense = fibonacci_sphere(4000)
     obs = dense[dense[:, 0] > 0]
     n = len(obs)
     return PlanContext(step=1, n_views=8, centre_world=CENTRE, radius_m=0.4,
                        observed=LabeledPoints(obs, np.full(n, 2), np.ones(n)),
                        captured_T_world_cam=top_down_pose(CENTRE)[None], is_reachable=reachable,
-                       rng=np.random.default_rng(0), options=options, completer=FakeCompleter(_sphere(N_PRED)))
+                       rng=np.random.default_rng(0), options=options, completer=FakeCompleter(fibonacci_sphere(N_PRED)))
 
 
 def test_whole_picks_a_candidate_facing_the_unobserved_side():
     ctx = _ctx()
     res = WholeNBVPlanner(None, FAST).plan(ctx)
-    seg = plan_segment("whole", ctx.observed.xyz, FakeCompleter(_sphere(N_PRED)), FAST, 0.4, "log-grid")
+    seg = plan_segment("whole", ctx.observed.xyz, FakeCompleter(fibonacci_sphere(N_PRED)), FAST, 0.4, "log-grid")
     cand = res.info["candidate"]
     np.testing.assert_allclose(res.T_world_cam, seg.candidates.T_world_cam[cand])
     assert cand == seg.order[0] and res.info["n_tried"] == 1
@@ -62,7 +41,7 @@ def test_whole_picks_a_candidate_facing_the_unobserved_side():
     assert res.info["score"] == max(res.info["scores"]) > 0.5 * res.info["n_new"]
     assert res.info["radius_m"] == seg.scores.radii_m[seg.candidates.axis_of[cand]]
     assert set(res.timings_s) == set(TIMING_KEYS) and min(res.timings_s.values()) >= 0
-    np.testing.assert_allclose(res.predicted_xyz, _sphere(N_PRED), atol=1e-6)
+    np.testing.assert_allclose(res.predicted_xyz, fibonacci_sphere(N_PRED), atol=1e-6)
     # the completer saw the completion input: ≤ 2,000 points of the observed half
     inp = ctx.completer.inputs[0]
     assert len(inp) <= 2000 and inp[:, 0].min() > -1e-3
@@ -81,7 +60,7 @@ def test_unreachable_candidates_are_skipped():
     assert res.info["n_tried"] == 2 and res.T_world_cam is not None
     assert not np.allclose(camera_centre(res.T_world_cam), banned)
     # the runner-up: the next candidate by score whose camera is high enough
-    seg = plan_segment("whole", ctx.observed.xyz, FakeCompleter(_sphere(N_PRED)), FAST, 0.4, "log-grid")
+    seg = plan_segment("whole", ctx.observed.xyz, FakeCompleter(fibonacci_sphere(N_PRED)), FAST, 0.4, "log-grid")
     high = [int(i) for i in seg.order if seg.candidates.eyes_xyz[i, 2] > min_camera_z(ctx.observed.xyz)]
     assert high[0] == first.info["candidate"] and res.info["candidate"] == high[1]
     none = WholeNBVPlanner(None, FAST).plan(_ctx(lambda T: False))
@@ -101,7 +80,7 @@ def test_low_cameras_are_never_chosen():
 
     res = WholeNBVPlanner(None, FAST).plan(_ctx(reach))
     assert min(seen) > z_min                                         # low poses are not even tried
-    seg = plan_segment("whole", ctx.observed.xyz, FakeCompleter(_sphere(N_PRED)), FAST, 0.4, "log-grid")
+    seg = plan_segment("whole", ctx.observed.xyz, FakeCompleter(fibonacci_sphere(N_PRED)), FAST, 0.4, "log-grid")
     assert res.info["n_below_min_z"] == int((seg.candidates.eyes_xyz[:, 2] <= z_min).sum())
 
 
@@ -139,10 +118,11 @@ def test_pn_cap_subsamples_the_scored_points_but_keeps_the_count_and_the_choice(
     """options.pn_max_points FPS-reduces P_n before the HPR search: the scored set shrinks to the cap, n_new
     stays |P_n| (the SemP-NBV organ ratio), and the half-observed sphere still gets a view of its hidden side."""
     ctx = _ctx()
-    full = plan_segment("whole", ctx.observed.xyz, FakeCompleter(_sphere(N_PRED)),
+    full = plan_segment("whole", ctx.observed.xyz, FakeCompleter(fibonacci_sphere(N_PRED)),
                         FAST.model_copy(update={"pn_max_points": 0}), 0.4, "log-grid")
     capped_opts = FAST.model_copy(update={"pn_max_points": 300})
-    capped = plan_segment("whole", ctx.observed.xyz, FakeCompleter(_sphere(N_PRED)), capped_opts, 0.4, "log-grid")
+    capped = plan_segment("whole", ctx.observed.xyz, FakeCompleter(fibonacci_sphere(N_PRED)), capped_opts, 0.4,
+                          "log-grid")
     assert len(full.pn_xyz) > 300 and len(capped.pn_xyz) == 300
     assert capped.n_new == full.n_new == len(full.pn_xyz)
     assert {tuple(p) for p in capped.pn_xyz.round(9)} <= {tuple(p) for p in full.pn_xyz.round(9)}
