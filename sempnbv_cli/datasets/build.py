@@ -49,11 +49,6 @@ def _scene_rng(cfg: DatasetConfig, spec: SceneSpec, stream: int) -> np.random.Ge
     return np.random.default_rng([cfg.seed, zlib.crc32(spec.id.encode()), stream])
 
 
-def _plant_centre(mesh) -> np.ndarray:
-    lo, hi = mesh.bounds()
-    return 0.5 * (lo + hi)
-
-
 def scene_shards(spec: SceneSpec, cfg: DatasetConfig, cache_dir: str | None, nthreads: int = 0
                  ) -> dict[str, dict[str, np.ndarray]]:
     """Render one scene and build its completion rows and stereo rows ({kind: {column: array}})."""
@@ -72,7 +67,7 @@ def scene_shards(spec: SceneSpec, cfg: DatasetConfig, cache_dir: str | None, nth
         for k, pot in enumerate(spec.pots):
             inst = k + 1
             split = split_for(pot.plant, table)
-            poses = sample_dataset_views(rng, recipe.views_per_plant, _plant_centre(geom.plant(inst)),
+            poses = sample_dataset_views(rng, recipe.views_per_plant, geom.plant(inst).bbox_centre(),
                                          cfg.view_radius_m, cfg.aim_cube_m)
             views = []
             for T in poses:
@@ -93,7 +88,7 @@ def scene_shards(spec: SceneSpec, cfg: DatasetConfig, cache_dir: str | None, nth
                                                    "disparity", "valid")}
         for _ in range(cfg.stereo.pairs_per_scene):
             inst = int(rng.integers(len(spec.pots))) + 1
-            T = sample_dataset_views(rng, 1, _plant_centre(geom.plant(inst)), cfg.view_radius_m, cfg.aim_cube_m)[0]
+            T = sample_dataset_views(rng, 1, geom.plant(inst).bbox_centre(), cfg.view_radius_m, cfg.aim_cube_m)[0]
             frame = renderer.render(T, intr, rgb=True, rng=rng)
             sample = stereo_sample(frame, cfg.stereo.max_disparity_px)
             srows["split"].append("test" if rng.random() < cfg.stereo.test_fraction else "train")

@@ -164,7 +164,7 @@ def build_target_geometry(target: TargetPlant, seed: int, cache: PlantCache, rad
     if mesh.n_faces == 0 or not np.any(mesh.face_labels >= STEM):
         raise InputError(f"plant {target.plant_id}: its mesh has no plant faces")
     lo, hi = mesh.bounds()
-    centre = 0.5 * (lo + hi)
+    centre = mesh.bbox_centre()
     cull_m = radius_m + 0.5 * float(np.linalg.norm(hi - lo)) + CULL_MARGIN_M
     keep = [p for p in parts if p.name == "ground" or p.instance == target.instance
             or _bbox_distance(p.mesh, centre) <= cull_m]

@@ -68,6 +68,12 @@ class LabeledMesh:
         v = self.vertices.astype(np.float64)
         return np.stack([v.min(axis=0), v.max(axis=0)])
 
+    def bbox_centre(self) -> np.ndarray:
+        """Centre (3,) float64 of the axis-aligned bounds: the plant point that dataset views aim at and NBV
+        episodes orbit."""
+        lo, hi = self.bounds()
+        return 0.5 * (lo + hi)
+
     def height_width_m(self) -> tuple[float, float]:
         """Height above the origin (max z) and the larger horizontal extent, in metres."""
         lo, hi = self.bounds()
