@@ -85,7 +85,7 @@ def scene_shards(spec: SceneSpec, cfg: DatasetConfig, cache_dir: str | None, nth
     if "stereo" in cfg.kinds and cfg.stereo.pairs_per_scene > 0:
         rng = _scene_rng(cfg, spec, 1)
         srows: dict[str, list] = {k: [] for k in ("split", "scene", "instance", "T_world_cam", "left", "right",
-                                                   "disparity", "valid")}
+                                                   "disparity", "valid", "semantic")}
         for _ in range(cfg.stereo.pairs_per_scene):
             inst = int(rng.integers(len(spec.pots))) + 1
             T = sample_dataset_views(rng, 1, geom.plant(inst).bbox_centre(), cfg.view_radius_m, cfg.aim_cube_m)[0]
@@ -95,7 +95,7 @@ def scene_shards(spec: SceneSpec, cfg: DatasetConfig, cache_dir: str | None, nth
             srows["scene"].append(spec.id)
             srows["instance"].append(inst)
             srows["T_world_cam"].append(T)
-            for key in ("left", "right", "disparity", "valid"):
+            for key in ("left", "right", "disparity", "valid", "semantic"):
                 srows[key].append(sample[key])
         out["stereo"] = _stack(srows)
     return out

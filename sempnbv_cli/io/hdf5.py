@@ -30,7 +30,7 @@ class Schema:
 COMPLETION = Schema("sempnbv.completion", 1, (
     "complete", "complete_semantic", "partial", "partial_semantic", "partial_count", "class", "species",
     "model_id", "scene", "instance", "offset"))
-STEREO = Schema("sempnbv.stereo", 1, ("left", "right", "disparity", "valid", "scene", "T_world_cam"))
+STEREO = Schema("sempnbv.stereo", 2, ("left", "right", "disparity", "valid", "semantic", "scene", "T_world_cam"))
 SCHEMAS = {s.name: s for s in (COMPLETION, STEREO)}
 
 

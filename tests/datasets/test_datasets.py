@@ -69,6 +69,9 @@ def test_pair_recipe_invariants(shards):
     assert s["left"].shape == (2, 180, 320, 3) and s["disparity"].dtype == np.float32
     valid = s["valid"]
     assert ((s["disparity"] > 0) == valid).all() and valid.mean() > 0.3
+    sem = s["semantic"]
+    assert sem.shape == (2, 180, 320) and sem.dtype == np.uint8 and set(np.unique(sem)) <= {0, 1, 2, 3}
+    assert (sem > 0).any() and ((sem > 0) <= valid).all()          # plant pixels always have depth
 
 
 def test_whole_scenes_give_whole_pairs_only(tmp_path):
