@@ -152,10 +152,10 @@ def test_paper_state_dict_names_and_shapes_equal_the_official_layout(paper):
 
 def test_tiny_size_and_layout_prefixes(tiny):
     n = sum(p.numel() for p in tiny.parameters())
-    assert 1.5e6 <= n <= 2.0e6                                                  # reference §8 / §10: ≈ 1.8 M
+    assert 1.5e6 <= n <= 2.0e6                                                  # the issue: ≈ 1.5–2 M
     deeper = tuple(f"base_model.{part}.blocks.blocks.{b}." for part in ("encoder", "decoder") for b in range(2, 8))
     assert set(tiny.state_dict()) == {k for k in _official_layout() if not k.startswith(deeper)}   # 2 + 2 blocks
-    assert tiny.state_dict()["decode_head.layer.fc2.weight"].shape == (128 * 3, 256)   # 128 points per query
+    assert tiny.state_dict()["decode_head.layer.fc2.weight"].shape == (32 * 3, 256)    # 32 points per query
 
 
 # --- official checkpoints --------------------------------------------------------------------------------
@@ -197,18 +197,21 @@ def test_checkpoint_errors_are_one_line_input_errors(tiny, tmp_path):
 # --- forward pass ----------------------------------------------------------------------------------------
 
 def test_tiny_output_shapes_and_dtypes(tiny):
+    """448 query centres × 32 rebuilt points + the 2,048 input points = 16,384; training adds 64 × 32 denoise
+    points."""
     c = tiny.config
+    assert (c.num_query, c.points_per_query, c.include_input) == (448, 32, True)
     x = _cloud(2, dtype=torch.float64)                                          # cast to the model's float32
     tiny.eval()
     with torch.no_grad():
         out = tiny(x)
-    assert out.coarse.shape == (2, c.num_query, 3) and out.dense.shape == (2, c.num_points, 3)
+    assert out.coarse.shape == (2, 448, 3) and out.dense.shape == (2, 16384, 3)
     assert out.dense.dtype == torch.float32 and out.denoise_coarse is None and out.denoise_dense is None
     assert torch.isfinite(out.dense).all()
     tiny.train()
     out = tiny(x, generator=torch.Generator().manual_seed(0))
-    assert out.coarse.shape == (2, 128, 3) and out.dense.shape == (2, 16384, 3)
-    assert out.denoise_coarse.shape == (2, 64, 3) and out.denoise_dense.shape == (2, 64 * 128, 3)
+    assert out.coarse.shape == (2, 448, 3) and out.dense.shape == (2, 16384, 3)
+    assert out.denoise_coarse.shape == (2, 64, 3) and out.denoise_dense.shape == (2, 64 * 32, 3)
     with pytest.raises(ValueError, match="at least 256"):
         tiny(_cloud(1, n=200))
 
@@ -243,9 +246,36 @@ def test_dense_points_are_rebuilt_around_the_query_centres(tiny):
             out = tiny(_cloud(2, seed=6))
     finally:
         hook.remove()
-    offsets = captured["offsets"]                                               # (B, Q, S, 3)
-    assert offsets.shape == (2, 128, 128, 3)
-    torch.testing.assert_close(out.dense, (offsets + out.coarse[:, :, None]).reshape(2, -1, 3), rtol=0, atol=0)
+    offsets = captured["offsets"] / tiny.config.coord_scale                    # (B, Q, S, 3), metres
+    assert offsets.shape == (2, 448, 32, 3)
+    rebuilt = out.dense[:, :448 * 32]
+    torch.testing.assert_close(rebuilt, (offsets + out.coarse[:, :, None]).reshape(2, -1, 3), rtol=1e-6, atol=1e-7)
+
+
+def test_coord_scale_runs_the_network_on_scaled_coordinates_and_returns_metres():
+    """A model with coord_scale s on x equals the same weights with coord_scale 1 on s·x, divided by s."""
+    small = COMPLETION_CONFIGS["tiny"].replace(num_query=16, num_points=256, center_num=(32, 16), num_denoise=8,
+                                               include_input=False)
+    scaled = _seeded(small.replace(coord_scale=5.0), 7).double().eval()
+    plain_model = _seeded(small.replace(coord_scale=1.0), 7).double().eval()
+    plain_model.load_state_dict(scaled.state_dict())
+    x = _cloud(2, n=256, seed=8, dtype=torch.float64)
+    with torch.no_grad():
+        a, b = scaled(x), plain_model(5.0 * x)
+    torch.testing.assert_close(a.dense, b.dense / 5.0, rtol=1e-9, atol=1e-12)
+    torch.testing.assert_close(a.coarse, b.coarse / 5.0, rtol=1e-9, atol=1e-12)
+
+
+def test_include_input_appends_the_input_points_to_the_dense_output():
+    small = COMPLETION_CONFIGS["tiny"].replace(num_query=16, num_points=256, center_num=(32, 16), num_denoise=8)
+    with_input = _seeded(small.replace(include_input=True), 9).eval()
+    without = _seeded(small.replace(include_input=False), 9).eval()
+    x = _cloud(2, n=300, seed=10)
+    with torch.no_grad():
+        a, b = with_input(x), without(x)
+    assert a.dense.shape == (2, 256 + 300, 3)
+    torch.testing.assert_close(a.dense[:, 256:], x, rtol=0, atol=0)
+    torch.testing.assert_close(a.dense[:, :256], b.dense, rtol=0, atol=0)
 
 
 def test_queries_are_the_top_ranked_of_predicted_and_input_fps_points(tiny):
@@ -260,14 +290,14 @@ def test_queries_are_the_top_ranked_of_predicted_and_input_fps_points(tiny):
             out = tiny(x)
     finally:
         hook.remove()
-    q = tiny.config.num_query
+    q, scale = tiny.config.num_query, tiny.config.coord_scale                   # the network sees x · scale
     for b in range(2):
-        fps = x[b, farthest_point_sampling(x[b].numpy(), q // 2)]
+        fps = scale * x[b, farthest_point_sampling(x[b].numpy(), q // 2)]
         candidates = torch.cat([captured["pred"][b].reshape(q, 3), fps])
         with torch.no_grad():
             scores = tiny.base_model.query_ranking(candidates)[:, 0]
         order = scores.argsort(descending=True)
-        torch.testing.assert_close(out.coarse[b], candidates[order[:q]], rtol=0, atol=0)
+        torch.testing.assert_close(out.coarse[b] * scale, candidates[order[:q]], rtol=1e-6, atol=1e-7)
         assert 0 < int((order[:q] >= q).sum()) < q // 2 + 1                      # some input points are kept
 
 
@@ -435,12 +465,12 @@ def _overfit(steps, max_lr):
 
 def test_overfit_short_run_lowers_cd_l1():
     before, after, _ = _overfit(steps=10, max_lr=3e-3)
-    assert before > 20.0                                                         # untrained: ≈ 3 cm
-    assert after < before / 2.0                                                  # measured: 31.9 → 10.1 mm
+    assert before > 8.0                                          # untrained, the input kept: ≈ 1 cm
+    assert after < before / 1.5                                  # measured: 10.2 → 5.8 mm
 
 
 @pytest.mark.slow
 def test_overfit_four_plant_pairs_cuts_cd_l1_fivefold():
     before, after, seconds = _overfit(steps=75, max_lr=3e-3)
-    assert after < before / 5.0, (before, after)                                 # measured: 31.9 → 4.7 mm
-    assert seconds < 75.0                                                        # measured: 75 steps ≈ 45–50 CPU s
+    assert after < before / 5.0, (before, after)                 # measured: 10.2 → 1.74 mm (5.9×)
+    assert seconds < 120.0                                       # the issue's 2 minutes; measured ≈ 45 CPU s

@@ -9,8 +9,8 @@ completion_train:
   weight_decay: 0.0005
   clip_grad_norm: 10.0
   val_every: 1
-  val_max_pairs: 150
-  threads: 2
+  val_max_pairs: 100
+  threads: 1
   workers: 0
   seed: 0
   chamfer_subsample: 8192

@@ -40,6 +40,16 @@ class AdaPoinTrConfig:
     with x² + y² + z² ≤ 1e-3, i.e. within 31.6 mm of the origin. ``True`` reproduces this for checkpoint
     parity (``paper``); ``False`` (``tiny``) samples every point, because plant clouds here sit in metres
     near the origin and the quirk would leave a 3 cm ball without proxies or query centres.
+
+    ``coord_scale``: the network runs on coordinates × ``coord_scale`` and divides its outputs by it, so
+    inputs and outputs stay in metres. Upstream (1.0) was built for PCN clouds normalised to the unit
+    sphere; a plant in metres is ≈ 0.2 m across, so every freshly initialised layer (offsets of the rebuild
+    head, coarse points) starts an order of magnitude too coarse and a short CPU run spends its steps
+    shrinking them (``tiny``: 5.0, which brings plants to PCN's scale). The denoising jitter is in metres.
+
+    ``include_input``: PoinTr's (not AdaPoinTr's) output, the ``num_points`` predicted points followed by the
+    N input points, so the network spends its points on what is missing and the observed part is kept
+    exactly. The dense output then has ``num_points + N`` points (``tiny``: 14,336 + 2,048 = 16,384).
     """
 
     num_query: int = 512
@@ -72,6 +82,8 @@ class AdaPoinTrConfig:
     denoise_noise_clip_m: float = 0.05
     query_ranking_grad: bool = False
     fps_skip_near_origin: bool = True
+    coord_scale: float = 1.0
+    include_input: bool = False
 
     def __post_init__(self) -> None:
         for name in _TUPLE_FIELDS:
@@ -97,6 +109,8 @@ class AdaPoinTrConfig:
             errors.append(f"graph_k ({self.graph_k}) exceeds the token counts ({self.center_num[1]}, {self.num_query})")
         if self.num_denoise < 1:
             errors.append(f"num_denoise must be ≥ 1, got {self.num_denoise}")
+        if not self.coord_scale > 0:
+            errors.append(f"coord_scale must be > 0, got {self.coord_scale}")
         if min(self.denoise_noise_std_m, self.denoise_noise_clip_m) < 0:
             errors.append("denoise_noise_std_m and denoise_noise_clip_m must be ≥ 0")
         if errors:
@@ -122,8 +136,8 @@ PAPER = AdaPoinTrConfig()
 """Upstream AdaPoinTr for PCN: 32,494,657 parameters, the official checkpoint's layout and shapes."""
 
 TINY = AdaPoinTrConfig(
-    num_query=128,
-    num_points=16384,
+    num_query=448,
+    num_points=14336,
     center_num=(256, 128),
     global_feature_dim=256,
     encoder_dim=128,
@@ -146,8 +160,14 @@ TINY = AdaPoinTrConfig(
     rebuild_hidden=256,
     query_ranking_grad=True,
     fps_skip_near_origin=False,
+    coord_scale=5.0,
+    include_input=True,
 )
-"""CPU configuration (1,782,497 parameters): 128 queries × 128 points, proxies [256, 128], width 128, 2 + 2
-blocks, 4 heads, hidden MLP widths 256."""
+"""CPU configuration: 448 queries × 32 points plus the 2,048 input points (16,384 in all), proxies [256, 128],
+width 128, 2 + 2 blocks, 4 heads, hidden MLP widths 256, coordinates × 5 inside the network.
+
+Chosen by 1-epoch pilots on the quick dataset (val CD-l1 ×1000, 60 pairs, 2026-12-15): upstream-shaped
+128 × 128 at metre scale 12.75; with coord_scale 5 12.11; + 224 × 64 + input 10.26; + 448 × 32 + input 9.84.
+Smaller patches and the kept input cut the spread of the rebuilt points, which dominates CD on thin leaves."""
 
 COMPLETION_CONFIGS: dict[str, AdaPoinTrConfig] = {"tiny": TINY, "paper": PAPER}

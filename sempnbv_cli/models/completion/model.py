@@ -46,7 +46,8 @@ class CompletionOutput(NamedTuple):
     coarse: torch.Tensor
     """(B, num_query, 3) query centres (the selected coarse cloud)."""
     dense: torch.Tensor
-    """(B, num_points, 3) completed cloud: ``points_per_query`` points around each query centre, query-major."""
+    """(B, num_points, 3) completed cloud: ``points_per_query`` points around each query centre, query-major;
+    with ``include_input`` (B, num_points + N, 3), the input points last."""
     denoise_coarse: torch.Tensor | None
     """(B, num_denoise, 3) jittered input-FPS centres of the denoising queries, or None in eval mode."""
     denoise_dense: torch.Tensor | None
@@ -131,8 +132,8 @@ class PCTransformer(nn.Module):
         if self.training:
             if generator is None:
                 raise ValueError("training-mode forward needs a torch.Generator for the denoising jitter")
-            noisy = jitter_points(input_fps[:, :c.num_denoise], c.denoise_noise_std_m, c.denoise_noise_clip_m,
-                                  generator)
+            noisy = jitter_points(input_fps[:, :c.num_denoise], c.denoise_noise_std_m * c.coord_scale,
+                                  c.denoise_noise_clip_m * c.coord_scale, generator)
             coarse = torch.cat([coarse, noisy], dim=1)
             denoise_length = c.num_denoise
             if gate is not None:
@@ -182,14 +183,20 @@ class AdaPoinTr(nn.Module):
             raise ValueError(f"the {c.num_query}-query model needs at least {max(c.fps_count, c.grouper_k)} "
                              f"input points, got {xyz.shape[1]}")
         xyz = xyz.to(self.reduce_map.weight.dtype)
-        q, centres, denoise_length = self.base_model(xyz, generator if generator is not None
+        scale = c.coord_scale
+        q, centres, denoise_length = self.base_model(xyz * scale if scale != 1.0 else xyz,
+                                                     generator if generator is not None
                                                      else self.denoise_generator)
         batch, n_queries, _ = q.shape
         head_global = self.increase_dim(q.transpose(1, 2)).amax(dim=2)                     # (B, G)
         rebuild = torch.cat([head_global[:, None].expand(-1, n_queries, -1), q, centres], dim=-1)
         points = self.decode_head(self.reduce_map(rebuild)) + centres[:, :, None]           # (B, Q', S, 3)
+        if scale != 1.0:
+            points, centres = points / scale, centres / scale
         n_normal = n_queries - denoise_length
         dense = points[:, :n_normal].reshape(batch, -1, 3)
+        if c.include_input:
+            dense = torch.cat([dense, xyz], dim=1)
         if not denoise_length:
             return CompletionOutput(centres, dense, None, None)
         return CompletionOutput(centres[:, :n_normal], dense, centres[:, n_normal:],
