@@ -12,8 +12,13 @@ DEMO_OUT ?= runs/demo
 DEFAULT_DATA ?= runs/quick_dataset
 DEFAULT_RUN ?= runs/completion_default
 DEFAULT_MODEL ?= data/models/completion_tiny.pt
+# Where `make train-default-stereo` builds the stereo sets and trains the shipped stereo model.
+STEREO_DATA ?= runs/quick_stereo
+STEREO_GENERIC ?= runs/quick_stereo_generic
+STEREO_RUNS ?= runs/stereo
+STEREO_MODEL ?= data/models/stereo_tiny.pt
 
-.PHONY: setup demo test test-all bench lint clean train-default
+.PHONY: setup demo test test-all bench lint clean train-default train-default-stereo
 
 setup: $(STAMP)
 
@@ -57,6 +62,7 @@ bench: setup
 	$(BIN)/python bench/bench_robot.py
 	$(BIN)/python bench/bench_hpr.py
 	$(BIN)/python bench/bench_nbv.py
+	$(BIN)/python bench/bench_stereo.py
 
 # The shipped completion model: quick dataset (≈ 20 min on 2 cores), tiny AdaPoinTr (≈ 30 min), export, Table I.
 # Every step resumes where a killed run stopped.
@@ -67,6 +73,24 @@ train-default: setup
 	$(BIN)/sempnbv export-completion $(DEFAULT_RUN)/best.pt $(DEFAULT_MODEL)
 	$(BIN)/sempnbv eval-completion --config configs/quick.yaml --data $(DEFAULT_DATA)/completion.h5 \
 		--ckpt $(DEFAULT_MODEL) --out $(dir $(DEFAULT_MODEL))completion_tiny_eval
+
+# The shipped stereo model and Table II: plant stereo pairs (≈ 1 min) and the generic procedural set (≈ 3 min),
+# then tiny IGEV: 600 steps on the generic set → 600 fine-tuning steps on plants (the shipped model, ≈ 27 min on
+# one core) beside 1,200 steps on plants alone (the other core), export, Table II. Every step resumes.
+train-default-stereo: setup
+	$(BIN)/sempnbv gen-dataset --config configs/quick.yaml --only stereo --out $(STEREO_DATA)
+	$(BIN)/sempnbv gen-dataset --config configs/quick.yaml --kind stereo-generic --out $(STEREO_GENERIC)
+	$(BIN)/sempnbv train-stereo --config configs/quick.yaml --data $(STEREO_DATA)/stereo.h5 --steps 1200 \
+		--out $(STEREO_RUNS)/plants $$([ -f $(STEREO_RUNS)/plants/last.pt ] && echo --resume) & plants=$$!; \
+	$(BIN)/sempnbv train-stereo --config configs/quick.yaml --data $(STEREO_GENERIC)/stereo_generic.h5 \
+		--steps 600 --out $(STEREO_RUNS)/generic $$([ -f $(STEREO_RUNS)/generic/last.pt ] && echo --resume) && \
+	$(BIN)/sempnbv train-stereo --config configs/quick.yaml --data $(STEREO_DATA)/stereo.h5 --steps 600 \
+		--lr 2e-4 --init-from $(STEREO_RUNS)/generic/best.pt --out $(STEREO_RUNS)/finetune \
+		$$([ -f $(STEREO_RUNS)/finetune/last.pt ] && echo --resume); status=$$?; wait $$plants && exit $$status
+	$(BIN)/sempnbv export-stereo $(STEREO_RUNS)/finetune/best.pt $(STEREO_MODEL)
+	$(BIN)/sempnbv eval-stereo --config configs/quick.yaml --data $(STEREO_DATA)/stereo.h5 \
+		--ckpt "tiny · generic only=$(STEREO_RUNS)/generic/best.pt" --ckpt "tiny · plants=$(STEREO_RUNS)/plants/best.pt" \
+		--ckpt "tiny · generic → plants=$(STEREO_MODEL)" --out $(dir $(STEREO_MODEL))stereo_tiny_eval
 
 lint: setup
 	$(BIN)/ruff check sempnbv_cli tests bench tools

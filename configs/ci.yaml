@@ -42,3 +42,24 @@ nbv:
   height_px: 90
   gt_points_per_m2: 5.0e5
   threads: 1
+stereo_generic:
+  # seconds: a few small pairs
+  pairs: 16
+  test_fraction: 0.25
+  seed: 0
+  width_px: 160
+  height_px: 90
+  shard_pairs: 8
+stereo_train:
+  # seconds: two steps of the tiny model on 64 × 128 crops, two GRU iterations, validation on 2 pairs
+  model: tiny
+  steps: 2
+  batch_size: 1
+  lr: 2.0e-4
+  crop_hw: [64, 128]
+  train_iters: 2
+  valid_iters: 2
+  val_every: 2
+  val_pairs: 2
+  threads: 1
+  seed: 0

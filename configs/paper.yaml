@@ -46,3 +46,29 @@ nbv:
   height_px: 360
   gt_points_per_m2: 2.0e6
   threads: 1
+stereo_generic:
+  # pre-training pairs at the paper-like camera (640 × 360); the authors started from a SceneFlow checkpoint
+  # (≈ 35k pairs), which this set stands in for. ≈ 0.45 s per pair per core.
+  pairs: 4000
+  test_fraction: 0.10
+  seed: 0
+  camera: rpi-cam3-wide
+  width_px: 640
+  height_px: 360
+stereo_train:
+  # the paper's fine-tuning (§IV.B, reference/stereo.md §1.3): Selective-IGEV, 6K steps at batch 40, OneCycle
+  # lr 3e-4, weight decay 1e-5, 22 / 32 iterations, upstream's y-jitter; crops of the 640 × 360 pairs (upstream
+  # 320 × 736 does not fit). A multi-GPU job (--device cuda); start from a checkpoint with --init-from.
+  model: paper
+  steps: 6000
+  batch_size: 40
+  lr: 3.0e-4
+  weight_decay: 1.0e-5
+  crop_hw: [320, 640]
+  y_jitter_px: 2
+  freeze_bn: true           # upstream; the BatchNorm statistics come from the --init-from checkpoint
+  val_every: 1000
+  val_pairs: 200
+  save_every: 100
+  threads: 1
+  seed: 0

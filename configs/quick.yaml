@@ -25,10 +25,10 @@ dataset:
   stereo:
     pairs_per_scene: 12
 completion_train:
-  # tiny AdaPoinTr (1.78 M parameters) from scratch in ≤ 30 min on 2 cores (reference/completion.md §8):
-  # 1,368 train pairs / 8 = 171 steps × ≈ 1 s (two threads, loss Chamfer on 8,192 points) ≈ 3 min per epoch
-  # including validation on 150 val pairs; 6 epochs took 19.4 min (2026-12-15, 2 cores, light load), ≈ 8.2k
-  # sample-updates. Cosine with a higher lr than the paper's, as suits a short run.
+  # tiny AdaPoinTr (1.96 M parameters, 448 queries × 32 points + the input) from scratch in ≤ 30 min
+  # (reference/completion.md §8): 1,368 train pairs / 8 = 171 steps × ≈ 1.5 s (one thread, Chamfer on 8,192
+  # points) ≈ 4.5 min per epoch with validation on 100 val pairs. One thread: on 2 shared cores a 2-thread run
+  # collapsed to < 1/3 of its speed when another job held a core. Cosine with a higher lr than the paper's.
   model: tiny
   epochs: 6
   batch_size: 8
@@ -39,8 +39,8 @@ completion_train:
   weight_decay: 5.0e-4
   clip_grad_norm: 10.0
   val_every: 1
-  val_max_pairs: 150
-  threads: 2
+  val_max_pairs: 100
+  threads: 1
   seed: 0
   chamfer_subsample: 8192
 nbv:
@@ -55,3 +55,28 @@ nbv:
   height_px: 270
   gt_points_per_m2: 2.0e6
   threads: 1
+stereo_generic:
+  # the generic procedural stereo set (random textured shapes, exact GT; our SceneFlow stand-in) at the plant
+  # set's camera and resolution: 500 pairs built in 125 s on 1 core (2026-12-15, shared 2-core machine).
+  pairs: 500
+  test_fraction: 0.10
+  seed: 0
+  camera: rpi-cam3-wide
+  width_px: 480
+  height_px: 270
+stereo_train:
+  # tiny IGEV (2.08 M parameters) from scratch on the quick plant pairs (480 × 270) in ≤ 30 min: 1,200 steps of
+  # 2 crops of 128 × 256 at ≈ 1.3 s/step on one thread, plus 4 validations on 16 held-out pairs (≈ 20 s each)
+  # (2026-12-15, shared 2-core machine). One thread: with the other core busy, two threads run ≈ 20× slower.
+  # Fine-tune from a generic-set run with --init-from (e.g. lr 2e-4).
+  model: tiny
+  steps: 1200
+  batch_size: 2
+  lr: 4.0e-4
+  pct_start: 0.05
+  crop_hw: [128, 256]
+  val_every: 300
+  val_pairs: 16
+  save_every: 50
+  threads: 1
+  seed: 0

@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from sempnbv_cli import __version__
-from sempnbv_cli.cli import completion, datasets, nbv, plants, scenes
+from sempnbv_cli.cli import completion, datasets, nbv, plants, scenes, stereo, stereo_train
 
 app = typer.Typer(
     name="sempnbv",
@@ -38,6 +38,7 @@ def root(
 app.add_typer(plants.app, name="plants")
 app.add_typer(scenes.app, name="scenes")
 app.add_typer(datasets.app, name="dataset")
+app.add_typer(stereo.app, name="stereo")
 app.command("gen-scenes")(scenes.gen_scenes)
 app.command("gen-dataset")(datasets.gen_dataset)
 app.command("train-completion")(completion.train_completion)
@@ -45,6 +46,9 @@ app.command("eval-completion")(completion.eval_completion)
 app.command("run-nbv")(nbv.run_nbv)
 app.command("compare")(nbv.compare)
 app.command("export-completion")(completion.export_completion)
+app.command("train-stereo")(stereo_train.train_stereo)
+app.command("eval-stereo")(stereo_train.eval_stereo)
+app.command("export-stereo")(stereo_train.export_stereo)
 
 
 def main() -> None:

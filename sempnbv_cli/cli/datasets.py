@@ -20,8 +20,10 @@ from sempnbv_cli.cli.common import (
     user_errors,
 )
 from sempnbv_cli.config import DatasetConfig, ScenesConfig, load_stage_config
+from sempnbv_cli.config.stereo_generic import StereoGenericRecipe
 from sempnbv_cli.datasets.build import build_dataset
 from sempnbv_cli.datasets.inspect import dataset_info, show_sample
+from sempnbv_cli.datasets.stereo_generic import build_stereo_generic
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.scenes.generate import generate_scene
@@ -35,10 +37,15 @@ def gen_dataset(
     out: Annotated[Path, typer.Option(help="Output folder: shards/, completion.h5, stereo.h5.")] = Path("runs/dataset"),
     config: ConfigOpt = None,
     set_: SetOpt = None,
+    kind: Annotated[str, typer.Option(
+        help="plant: the plant datasets from rendered scenes; stereo-generic: the procedural shapes stereo set "
+             "(stereo_generic.h5, config section stereo_generic) for pre-training stereo networks.")] = "plant",
     only: Annotated[list[str] | None, typer.Option(help="Build only this kind: completion or stereo.")] = None,
     scenes: Annotated[Path | None, typer.Option(
         help="Folder of scene JSON files (from gen-scenes); default: generate them from the config.")] = None,
-    n: Annotated[int | None, typer.Option(help="Number of scenes to generate (config: scenes.n).")] = None,
+    n: Annotated[int | None, typer.Option(help="Number of scenes to generate (config: scenes.n); with "
+                                               "--kind stereo-generic the number of pairs (stereo_generic.pairs).")
+                 ] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of both the scenes and the dataset.")] = None,
     workers: Annotated[int, typer.Option(help="Parallel processes (one scene each); default: all cores.")] = 0,
     cache: CacheOpt = None,
@@ -47,6 +54,13 @@ def gen_dataset(
     """Render scenes and build completion pairs (8 partials + a 16,384-point complete cloud, paper §III.B)
     and stereo pairs (left/right RGB + ground-truth disparity). Killed runs resume where they stopped."""
     with user_errors(ctx):
+        if kind not in ("plant", "stereo-generic"):
+            raise InputError(f"--kind {kind!r}: expected plant or stereo-generic")
+        if kind == "stereo-generic":
+            if only or scenes is not None:
+                raise InputError("--only and --scenes apply to --kind plant only")
+            _gen_stereo_generic(out, config, set_, n, seed, workers)
+            return
         kinds = tuple(only) if only else None
         for k in kinds or ():
             if k not in ("completion", "stereo"):
@@ -76,6 +90,22 @@ def gen_dataset(
         for kind, p in paths.items():
             counts = ", ".join(f"{s} {v['count']}" for s, v in summary[kind].items())
             out_console.print(f"{kind}: {p} ({counts})")
+
+
+def _gen_stereo_generic(out: Path, config: Path | None, sets: list[str] | None, n: int | None, seed: int | None,
+                        workers: int) -> None:
+    """The generic procedural stereo set into out/stereo_generic.h5 (+ stereo_generic.manifest.json)."""
+    recipe = load_stage_config(StereoGenericRecipe, "stereo_generic", config, sets, {"pairs": n, "seed": seed})
+    record = RunRecord(out, "stereo_generic", recipe, recipe.seed, name="stereo_generic")
+    n_workers = workers if workers > 0 else (os.cpu_count() or 1)
+    with progress_bar() as bar:
+        task = bar.add_task(f"stereo-generic pairs ({n_workers} workers)", total=recipe.pairs)
+        path = build_stereo_generic(recipe, out, n_workers, lambda k: bar.advance(task, k))
+    record.add_output(path)
+    splits = dataset_info(path)["splits"]
+    record.finish(splits={s: v["count"] for s, v in splits.items()})
+    counts = ", ".join(f"{s} {v['count']}" for s, v in splits.items())
+    out_console.print(f"stereo-generic: {path} ({counts})")
 
 
 @app.command()

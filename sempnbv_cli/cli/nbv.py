@@ -20,9 +20,11 @@ from sempnbv_cli.cli.common import (
 )
 from sempnbv_cli.config.loader import load_stage_config
 from sempnbv_cli.config.nbv import NBVConfig
+from sempnbv_cli.errors import InputError
 from sempnbv_cli.planners import PLANNERS, parse_planner_list
 
 SECTION = "nbv"
+DEPTH_SOURCES = ("gt", "sgbm", "net")
 
 
 def _split(values: list[str] | None) -> list[str] | None:
@@ -57,6 +59,11 @@ def run_nbv(
     ] = None,
     species: Annotated[list[str] | None, typer.Option(
         "--species", help="Only these species (ids or abbreviations, e.g. B,BH), repeatable.")] = None,
+    depth: Annotated[str | None, typer.Option(
+        help="Depth of the captures: gt (the renderer's), sgbm (OpenCV SGBM on the rendered stereo pair) or net "
+             "(the learned stereo model) (config: depth_source).")] = None,
+    stereo_ckpt: Annotated[Path | None, typer.Option(
+        help="Stereo checkpoint for --depth net (default: the shipped data/models/stereo_tiny.pt).")] = None,
     device: Annotated[str | None, typer.Option(help="Torch device for the completion model (config: device).")] = None,
     threads: Annotated[int | None, typer.Option(help="Torch / ray-casting threads per worker (config: threads).")
                        ] = None,
@@ -66,13 +73,17 @@ def run_nbv(
     """Run NBV episodes: for each plant × planner × seed, view 1 top-down at 0.40 m, then plan → move → capture →
     fuse, with observed voxels and ground-truth coverage at 2 / 5 mm per view. Killed runs resume."""
     with user_errors(ctx):
+        if depth is not None and depth not in DEPTH_SOURCES:
+            raise InputError(f"--depth {depth!r}: expected one of {', '.join(DEPTH_SOURCES)}")
         specs = _split(planner)
         if specs is not None:
             specs = [s.text for s in parse_planner_list(specs)]
         flags: dict[str, Any] = {"planners": specs, "views": views, "scene": scene, "seeds": seeds, "seed": seed,
                                  "ckpt": None if ckpt is None else str(ckpt), "workers": workers,
                                  "plants": None if not plants else [str(p) for p in plants],
-                                 "species": _split(species), "device": device, "threads": threads}
+                                 "species": _split(species), "device": device, "threads": threads,
+                                 "depth_source": depth,
+                                 "stereo_ckpt": None if stereo_ckpt is None else str(stereo_ckpt)}
         cfg = load_stage_config(NBVConfig, SECTION, config, set_, flags)
         from sempnbv_cli.episodes.runner import run_nbv as run
 

@@ -121,4 +121,4 @@ def format_validation_error(e: ValidationError, section: str, source: str, data:
 
 #: Section names used by the shipped configs; `--set` for another stage is ignored, not an error.
 _KNOWN_SECTIONS = {"plants", "scenes", "render", "dataset", "completion", "completion_train", "stereo",
-                   "stereo_train", "nbv", "report"}
+                   "stereo_train", "stereo_generic", "sgbm", "nbv", "report"}

@@ -28,6 +28,10 @@ class PlannerOptions(_Strict):
     pn_voxel_m: float = Field(0.001, gt=0.0, le=0.02, description="P_n voxel size")
     pn_max_points: int = Field(1500, ge=0, le=100000, description="FPS-reduce P_n to this many points before the "
                                "HPR search (0 = no cap, as the authors); the hull cost grows with |P_n|")
+    hpr_occluder_max_points: int = Field(
+        1000, ge=0, le=100000, description="FPS-reduce the observed cloud P_i (≤ 2,000 points, the completion "
+        "input) to this many occluders for the HPR search (0 = all, as the authors): HPR is ≈ 90 % of the planning "
+        "time and its hulls grow with |P_i| + |P_n|, while a 1,000-point P_i still outlines the observed surface")
     revisit_min_deg: float = Field(20.0, ge=0.0, le=90.0, description="predictive planners skip candidates whose "
                                    "direction from the plant point is within this angle of a captured view "
                                    "(0 = the authors' planner, which may re-pick a view it has taken)")
@@ -63,7 +67,11 @@ class NBVConfig(_Strict):
     camera: str = Field("rpi-cam3-wide", description="camera preset")
     width_px: int = Field(640, ge=32, le=4096)
     height_px: int = Field(360, ge=32, le=4096)
-    depth_source: Literal["gt", "stereo"] = Field("gt", description="depth from the renderer or from stereo")
+    depth_source: Literal["gt", "sgbm", "net"] = Field(
+        "gt", description="depth of the captures: the renderer's (gt), or stereo disparity of the rendered RGB pair "
+        "from OpenCV SGBM (sgbm) or the learned stereo network (net)")
+    stereo_ckpt: str | None = Field(None, description="stereo checkpoint for depth_source net; default: the shipped "
+                                    "data/models/stereo_tiny.pt")
     depth_trunc_m: float = Field(1.5, gt=0.0, le=10.0)
     fuse_voxel_m: float = Field(0.001, gt=0.0, le=0.01, description="voxel size of the fused cloud")
     metric_voxels_m: list[float] = Field([0.002, 0.005], min_length=1, description="observed/coverage voxel sizes")

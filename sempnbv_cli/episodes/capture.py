@@ -1,27 +1,76 @@
 """The episode's sensor: render a view of the scene and keep the target plant's points.
 
 Depth source `gt` is the raycast renderer's planar depth (truncated at `depth_trunc_m`), i.e. the simulator's
-ground-truth depth the authors used; the target is segmented by its instance id, as their per-colour masks did.
-Captures are memoised by pose, so the candidate renders of the visibility pass are reused by the oracle's
-`simulate_capture` within the same process.
+ground-truth depth the authors used. `sgbm` and `net` render the stereo RGB pair (with sensor noise drawn
+from a generator seeded by the pose) and take depth = fx·B/d from the disparity that OpenCV SGBM or the
+learned stereo network estimates. In every case the target is segmented by the renderer's instance ids, as the
+paper takes its 2-D segmentation from a separate model (their per-colour masks). The ground-truth capture
+(`capture_gt`) stays available for what measures rather than senses: the visibility pass behind
+`coverage_visible_*` and the oracle's probe. Captures are memoised by pose.
 """
 
 from __future__ import annotations
+
+import dataclasses
+import hashlib
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
 from sempnbv_cli.config.nbv import NBVConfig
 from sempnbv_cli.errors import ConfigError
 from sempnbv_cli.geometry.types import LabeledPoints
+from sempnbv_cli.models.stereo.predict_io import DEFAULT_STEREO_CKPT
 from sempnbv_cli.render.backends import make_renderer
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics, intrinsics_preset
+from sempnbv_cli.sensors.stereo import depth_from_disparity
+
+#: A stereo matcher: (left (H,W,3) uint8, right (H,W,3) uint8) → left-view disparity (H,W) float px, NaN or
+#: ≤ 0 where it has none.
+DisparityFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 def check_depth_source(cfg: NBVConfig) -> None:
-    """Only ground-truth depth is wired into episodes; say so clearly for `stereo`."""
-    if cfg.depth_source != "gt":
-        raise ConfigError(f"nbv.depth_source = {cfg.depth_source!r}: stereo depth is not available yet for NBV "
-                          "episodes; use depth_source: gt")
+    """Fail early, before any episode runs, when the stereo model of `depth_source: net` cannot be loaded."""
+    if cfg.depth_source == "net":
+        make_disparity_fn(cfg)
+
+
+def make_disparity_fn(cfg: NBVConfig) -> DisparityFn | None:
+    """The stereo matcher of `cfg.depth_source` (None for `gt`): SGBM with the camera's fx and the rig's
+    baseline, or the learned network from `cfg.stereo_ckpt` (default: the shipped model)."""
+    if cfg.depth_source == "gt":
+        return None
+    intr = episode_intrinsics(cfg)
+    if cfg.depth_source == "sgbm":
+        from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
+        from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
+
+        sgbm_cfg = SGBMConfig()
+
+        def sgbm(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+            return sgbm_disparity(left, right, sgbm_cfg, fx_px=intr.fx, baseline_m=STEREO_BASELINE_M)
+        return sgbm
+    from sempnbv_cli.models.stereo.inference import load_stereo_predictor
+
+    predictor = load_stereo_predictor(resolve_stereo_checkpoint(cfg), cfg.device)
+    return predictor.predict
+
+
+def resolve_stereo_checkpoint(cfg: NBVConfig) -> str:
+    """`cfg.stereo_ckpt`, or the shipped `data/models/stereo_tiny.pt`; a ConfigError naming the file if absent."""
+    path = Path(cfg.stereo_ckpt) if cfg.stereo_ckpt else DEFAULT_STEREO_CKPT
+    if not path.is_file():
+        raise ConfigError(f"nbv.stereo_ckpt: no stereo checkpoint at {path}; train one with "
+                          "`make train-default-stereo` or pass --stereo-ckpt")
+    return str(path)
+
+
+def _pose_seed(seed: int, T_world_cam: np.ndarray) -> int:
+    """A seed from (episode seed, pose bytes): the same view always gets the same sensor noise."""
+    digest = hashlib.sha256(np.ascontiguousarray(T_world_cam, dtype=np.float64).tobytes()).digest()
+    return int.from_bytes(digest[:8], "little") ^ int(seed)
 
 
 def episode_intrinsics(cfg: NBVConfig) -> CameraIntrinsics:
@@ -35,36 +84,64 @@ def episode_intrinsics(cfg: NBVConfig) -> CameraIntrinsics:
 class TargetCamera:
     """Renders views of fixed scene parts and returns the target instance's world-frame points.
 
-    parts: objects with `.mesh` and `.instance` (scenes.build.ScenePart); threads: Embree threads."""
+    parts: objects with `.mesh` and `.instance` (scenes.build.ScenePart); threads: Embree threads;
+    disparity_fn: the stereo matcher that senses depth (None: ground-truth depth); noise_seed: seeds the
+    stereo images' sensor noise together with the pose."""
 
     def __init__(self, parts, target_instance: int, intrinsics: CameraIntrinsics, depth_trunc_m: float,
-                 threads: int = 1) -> None:
+                 threads: int = 1, disparity_fn: DisparityFn | None = None, noise_seed: int = 0) -> None:
         self.renderer = make_renderer([p.mesh for p in parts], [p.instance for p in parts], "raycast",
                                       nthreads=int(threads), max_depth_m=float(depth_trunc_m))
         self.instance = int(target_instance)
         self.intrinsics = intrinsics
+        self.depth_trunc_m = float(depth_trunc_m)
+        self.disparity_fn = disparity_fn
+        self.noise_seed = int(noise_seed)
         self._memo: dict[bytes, LabeledPoints] = {}
+        self._memo_gt: dict[bytes, LabeledPoints] = {}
 
     @staticmethod
     def _key(T_world_cam: np.ndarray) -> bytes:
         return np.ascontiguousarray(T_world_cam, dtype=np.float64).tobytes()
 
-    def capture(self, T_world_cam: np.ndarray) -> LabeledPoints:
-        """Target points (N,) world frame of the view at T_world_cam (4,4): semantic labels, the instance id.
-        Rendered once per distinct pose; the returned cloud must not be modified."""
+    def capture_gt(self, T_world_cam: np.ndarray) -> LabeledPoints:
+        """Target points (N,) world frame of the view at T_world_cam (4,4) with ground-truth depth: semantic
+        labels, the instance id. Rendered once per distinct pose; the returned cloud must not be modified."""
         key = self._key(T_world_cam)
-        pts = self._memo.get(key)
+        pts = self._memo_gt.get(key)
         if pts is None:
             frame = self.renderer.render(np.asarray(T_world_cam, np.float64), self.intrinsics, rgb=False)
             pts = frame.to_points(mask=frame.instance == self.instance)
+            self._memo_gt[key] = pts
+        return pts
+
+    def capture(self, T_world_cam: np.ndarray) -> LabeledPoints:
+        """What the sensor measures of the target at T_world_cam (4,4): `capture_gt` for ground-truth depth,
+        else the points of the stereo depth on the target's pixels (labels from the renderer). Memoised."""
+        if self.disparity_fn is None:
+            return self.capture_gt(T_world_cam)
+        key = self._key(T_world_cam)
+        pts = self._memo.get(key)
+        if pts is None:
+            T = np.asarray(T_world_cam, np.float64)
+            frame = self.renderer.render(T, self.intrinsics, rgb=True,
+                                         rng=np.random.default_rng(_pose_seed(self.noise_seed, T)))
+            disparity = np.asarray(self.disparity_fn(frame.rgb_left, frame.rgb_right), dtype=np.float32)
+            disparity = np.where(np.isfinite(disparity) & (disparity > 0), disparity, 0.0).astype(np.float32)
+            depth = depth_from_disparity(disparity, float(frame.K[0, 0]), frame.baseline_m)
+            depth[depth > self.depth_trunc_m] = 0.0
+            sensed = dataclasses.replace(frame, depth=depth)
+            pts = sensed.to_points(mask=(frame.instance == self.instance) & (depth > 0))
             self._memo[key] = pts
         return pts
 
     def simulate_capture(self, T_world_cam: np.ndarray) -> np.ndarray:
-        """The oracle's probe: target points (N,3) float64 world that this pose would capture."""
-        return self.capture(T_world_cam).xyz.astype(np.float64)
+        """The oracle's probe: target points (N,3) float64 world that this pose would capture (ground truth:
+        the oracle is an upper reference, so it knows the geometry whatever the sensor)."""
+        return self.capture_gt(T_world_cam).xyz.astype(np.float64)
 
     def forget(self, keep: list[np.ndarray] | None = None) -> None:
         """Drop memoised captures (all, or all but the poses in `keep`) to bound memory."""
         kept = {self._key(T) for T in keep or []}
         self._memo = {k: v for k, v in self._memo.items() if k in kept}
+        self._memo_gt = {k: v for k, v in self._memo_gt.items() if k in kept}

@@ -104,6 +104,12 @@ class ReachabilityMemo:
         return self.truth(T_world_cam) if self.enforce else True
 
 
+def depth_label(planner_name: str, depth_source: str) -> str:
+    """The episode label: the planner's name, suffixed by the depth source when it is not ground truth
+    (``whole@sgbm``), so that GT- and stereo-depth episodes are separate rows of one comparison."""
+    return planner_name if depth_source == "gt" else f"{planner_name}@{depth_source}"
+
+
 def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, spec: PlannerSpec, seed: int,
                 visibility: Visibility, camera: TargetCamera, completer: Any | None = None,
                 planner: Planner | None = None, gt: LabeledPoints | None = None, arm: ArmModel | None = None,
@@ -113,7 +119,8 @@ def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, s
     the plant point) and `timing` (SystemTimeModel) are built from cfg.arm when not given."""
     t_start = time.perf_counter()
     planner = planner if planner is not None else make_planner(spec, cfg.options)
-    label = str(getattr(planner, "name", spec.text))
+    name = str(getattr(planner, "name", spec.text))
+    label = depth_label(name, cfg.depth_source)
     n_views = episode_views(planner, cfg.views)
     centre = np.asarray(geometry.centre_world, np.float64)
     if gt is None:
@@ -124,8 +131,9 @@ def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, s
                               visible_gt_xyz=gt.xyz[visibility.visible].astype(np.float64))
     arm = arm if arm is not None else ArmModel(cfg.arm, centre)
     reach = ReachabilityMemo(arm, cfg.arm.check_reachability)
-    rng_plan = episode_rng(target.plant_id, label, seed, "planner")
-    rng_arm = episode_rng(target.plant_id, label, seed, "arm")
+    # seeded by the planner's name, not the label: GT- and stereo-depth episodes take the same random draws
+    rng_plan = episode_rng(target.plant_id, name, seed, "planner")
+    rng_arm = episode_rng(target.plant_id, name, seed, "arm")
     timing = timing if timing is not None else SystemTimeModel.fit_to_paper(cfg.arm)
     fused = FusedCloud(cfg.fuse_voxel_m, geometry.instance)
 

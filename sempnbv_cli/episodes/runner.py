@@ -22,8 +22,8 @@ from typing import Any
 
 import sempnbv_cli
 from sempnbv_cli.config.nbv import NBVConfig
-from sempnbv_cli.episodes.capture import TargetCamera, check_depth_source, episode_intrinsics
-from sempnbv_cli.episodes.episode import episode_views, run_episode
+from sempnbv_cli.episodes.capture import TargetCamera, check_depth_source, episode_intrinsics, make_disparity_fn
+from sempnbv_cli.episodes.episode import depth_label, episode_views, run_episode
 from sempnbv_cli.episodes.results import (
     cloud_path,
     episode_json_path,
@@ -63,7 +63,8 @@ Progress = Callable[[str, Any], None]
 
 @dataclass(frozen=True)
 class PlannerInfo:
-    """A planner of the run: its spec, label (planner.name, e.g. even:11), views and model needs."""
+    """A planner of the run: its spec, label (planner.name, e.g. even:11; with stereo depth suffixed by the
+    depth source, e.g. even:11@sgbm), views and model needs."""
 
     spec: PlannerSpec
     label: str
@@ -101,7 +102,8 @@ def resolve_planners(cfg: NBVConfig) -> list[PlannerInfo]:
     out = []
     for spec in parse_planner_list(cfg.planners):
         p = make_planner(spec, cfg.options)
-        out.append(PlannerInfo(spec, str(getattr(p, "name", spec.text)), episode_views(p, cfg.views),
+        label = depth_label(str(getattr(p, "name", spec.text)), cfg.depth_source)
+        out.append(PlannerInfo(spec, label, episode_views(p, cfg.views),
                                bool(getattr(p, "needs_completer", False)),
                                bool(getattr(p, "needs_ground_truth", False))))
     labels = [p.label for p in out]
@@ -160,7 +162,8 @@ def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[Planner
     cfg = NBVConfig.model_validate(cfg_json)
     out_dir = Path(out)
     geom = build_target_geometry(target, seed, PlantCache(cache_dir), cfg.radius_m)
-    camera = TargetCamera(geom.parts, geom.instance, episode_intrinsics(cfg), cfg.depth_trunc_m, cfg.threads)
+    camera = TargetCamera(geom.parts, geom.instance, episode_intrinsics(cfg), cfg.depth_trunc_m, cfg.threads,
+                          disparity_fn=make_disparity_fn(cfg), noise_seed=seed)
     gt = ground_truth_samples(geom.target, cfg, target.plant_id, seed)
     vpath = visibility_path(out_dir, target.plant_id, seed)
     vis = load_visibility(vpath)

@@ -99,7 +99,7 @@ def compute_visibility(camera: TargetCamera, gt: LabeledPoints, centre_world: np
     """Render the candidates (memoised in `camera`), mark the visible GT samples, and the greedy bound curves
     up to k_max views."""
     poses = candidate_poses(centre_world, cfg.radius_m)
-    clouds = [camera.capture(T).xyz for T in poses]
+    clouds = [camera.capture_gt(T).xyz for T in poses]
     counts = np.array([len(c) for c in clouds], np.int64)
     reachable = np.array([bool(is_reachable(T)) for T in poses])
     finest = min(cfg.metric_voxels_m)

@@ -77,8 +77,11 @@ def plan_segment(name: str, observed_xyz: np.ndarray, completer: Any, options: P
         # an even subsample keeps the candidates' score ranking; n_new (the organ ratio) stays the full count
         pn = pn[farthest_point_sampling(pn, options.pn_max_points)]
     cands = candidate_set(pn, radius_m)
+    occluders = inp
+    if options.hpr_occluder_max_points and len(inp) > options.hpr_occluder_max_points:
+        occluders = inp[farthest_point_sampling(inp, options.hpr_occluder_max_points)]
     t2 = time.perf_counter()
-    scores = score_candidates(inp, pn, cands, search, options, const_radius_m)
+    scores = score_candidates(occluders, pn, cands, search, options, const_radius_m)
     t3 = time.perf_counter()
     return SegmentPlan(name, len(observed_xyz), inp, pred, pn, n_new, cands, scores, rank_candidates(scores.scores),
                        fallback, {"completion": t1 - t0, "candidates": t2 - t1, "hpr": t3 - t2})

@@ -416,6 +416,31 @@ def _fig8(d: _Data, out: Path, figures: list[Path]) -> str | None:
             "worse for 3 of 4 flowering plants).\n\n" + _table(header, rows))
 
 
+def _stereo_depth(d: _Data) -> str | None:
+    """Per planner with stereo-depth episodes (label `name@sgbm` / `name@net`): final coverage with GT depth
+    and with stereo depth on the episodes both have, and the change."""
+    pairs = [(p.split("@", 1)[0], p) for p in d.planners if "@" in p]
+    pairs = [(g, st) for g, st in pairs if g in d.final]
+    if not pairs:
+        return None
+    header = ["planner", "depth", "episodes"]
+    for s in d.suffixes:
+        header += [f"coverage {s} GT depth (%)", f"coverage {s} stereo (%)", f"change {s} (points)"]
+    rows = []
+    for g, st in pairs:
+        common = d.common(g, st)
+        row = [g, st.split("@", 1)[1], str(len(common))]
+        for s in d.suffixes:
+            a, b = d.values(g, f"coverage_{s}", common), d.values(st, f"coverage_{s}", common)
+            row += [_ci(a, 100.0), _ci(b, 100.0), _ci(b - a, 100.0)]
+        rows.append(row)
+    return ("## Ground-truth vs stereo depth\n\nThe same episodes (plant × seed) with the renderer's depth and with "
+            "depth from stereo disparity of the rendered RGB pair (`@sgbm`: OpenCV SGBM; `@net`: the learned "
+            "stereo model); segmentation is the renderer's in both. Change = stereo − GT in percentage points, "
+            "mean ± 95 % CI over the common episodes. Stereo errors put points off the surface, so coverage of "
+            "the ground-truth voxels drops even where as many points are fused.\n\n" + _table(header, rows))
+
+
 def _oracle(d: _Data, out: Path, figures: list[Path]) -> str | None:
     oracles = [p for p in d.planners if p.startswith("oracle")]
     if not oracles and not d.t.bounds:
@@ -500,6 +525,7 @@ def write_report(runs: Sequence[str | Path], out: str | Path) -> Report:
                      (lambda: _fig6(d, out, figures), "Fig. 6 needs even:n runs"),
                      (lambda: _fig7(d, out, figures), "Fig. 7 needs pred:r* runs"),
                      (lambda: _fig8(d, out, figures), "Fig. 8 needs organ-forced runs (stem, leaf, flower)"),
+                     (lambda: _stereo_depth(d), "GT vs stereo depth needs runs with --depth sgbm or net"),
                      (lambda: _oracle(d, out, figures), "the oracle section needs oracle runs or bounds.csv"),
                      (lambda: _system_time(d), "system time needs episodes")):
         text = fn()

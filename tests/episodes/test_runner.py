@@ -135,8 +135,9 @@ def test_missing_checkpoint_and_stereo_depth_are_clear_errors(tmp_path):
     if not DEFAULT_CKPT.is_file():
         with pytest.raises(InputError, match="completion_tiny.pt not found"):
             resolve_checkpoint(tiny_config(), [whole])
-    with pytest.raises(ConfigError, match="not available yet"):
-        run_nbv(tiny_config(depth_source="stereo"), tmp_path)
+    with pytest.raises(ConfigError, match=r"no stereo checkpoint at .*nope_stereo\.pt"):
+        run_nbv(tiny_config(depth_source="net", stereo_ckpt=str(tmp_path / "nope_stereo.pt")), tmp_path)
+    assert not (tmp_path / "steps.csv").exists()
 
 
 def _random_tiny_checkpoint(path, seed):
@@ -163,3 +164,25 @@ def test_completion_planners_get_the_model_and_record_its_checkpoint(tmp_path, p
     other = _random_tiny_checkpoint(tmp_path / "b.pt", 1)
     with pytest.raises(InputError, match="another completion checkpoint"):
         run_nbv(cfg.model_copy(update={"ckpt": str(other)}), tmp_path / "run", cache_dir=plant_cache_dir)
+
+
+def test_stereo_depth_episodes_are_labelled_by_depth_and_compared_with_gt(tmp_path, plant_cache_dir):
+    """--depth sgbm: the same episodes with depth from SGBM on the rendered pair, labelled planner@sgbm; the
+    comparison report puts them beside the GT-depth episodes."""
+    from sempnbv_cli.reports.nbv import write_report
+
+    size = {"width_px": 320, "height_px": 180, "species": ["T"], "planners": ["even:27"]}
+    gt_run = run_nbv(tiny_config(**size), tmp_path / "gt", cache_dir=plant_cache_dir)
+    st_run = run_nbv(tiny_config(depth_source="sgbm", **size), tmp_path / "sgbm", cache_dir=plant_cache_dir)
+    assert [e["planner"] for e in st_run.summaries] == ["even:27@sgbm"]
+    (g,), (s,) = gt_run.summaries, st_run.summaries
+    assert 0 < float(s["coverage_2mm"]) < 1 and float(s["observed_2mm"]) > 0
+    gt_cams = [(r["cam_x"], r["cam_y"]) for r in read_csv(tmp_path / "gt" / "steps.csv")]
+    assert gt_cams == [(r["cam_x"], r["cam_y"]) for r in read_csv(tmp_path / "sgbm" / "steps.csv")]  # same views
+    assert float(g["coverage_2mm"]) > 0
+    assert [r["planner"] for r in read_csv(tmp_path / "sgbm" / "steps.csv")] == ["even:27@sgbm"] * 3
+    report = write_report([tmp_path / "gt", tmp_path / "sgbm"], tmp_path / "report")
+    text = report.markdown.read_text()
+    assert "## Ground-truth vs stereo depth" in text
+    row = next(line for line in text.splitlines() if line.startswith("| even:27 | sgbm |"))
+    assert row.split("|")[3].strip() == "1"                  # one common episode (taro, seed 0)

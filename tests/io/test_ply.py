@@ -90,3 +90,20 @@ def test_failed_write_keeps_previous_file(tmp_path):
         write_labeled_ply(p, bad)
     assert p.read_bytes() == before
     assert [x.name for x in tmp_path.iterdir()] == ["m.ply"]
+
+
+def test_point_clouds_keep_their_rgb_or_take_organ_colours(tmp_path):
+    from sempnbv_cli.geometry.types import LabeledPoints
+    from sempnbv_cli.io.ply import LABEL_COLORS, write_points_ply
+
+    rng = np.random.default_rng(2)
+    xyz = rng.normal(size=(20, 3)).astype(np.float32)
+    sem = rng.integers(0, 4, 20).astype(np.uint8)
+    inst = rng.integers(0, 5, 20).astype(np.uint16)
+    rgb = rng.integers(0, 256, (20, 3)).astype(np.uint8)
+    for colours, expected in ((rgb, rgb), (None, LABEL_COLORS[sem])):
+        el, _ = read_ply(write_points_ply(tmp_path / "p.ply", LabeledPoints(xyz, sem, inst, rgb=colours)))
+        v = el["vertex"]
+        np.testing.assert_array_equal(np.stack([v["red"], v["green"], v["blue"]], 1), expected)
+        np.testing.assert_array_equal(np.stack([v["x"], v["y"], v["z"]], 1), xyz)
+        np.testing.assert_array_equal(v["label"], sem)

@@ -130,6 +130,25 @@ def test_pn_cap_subsamples_the_scored_points_but_keeps_the_count_and_the_choice(
     assert camera_centre(res.T_world_cam)[0] < CENTRE[0] - 0.25
 
 
+def test_occluder_cap_reduces_the_hpr_cloud_and_keeps_the_choice(monkeypatch):
+    """options.hpr_occluder_max_points FPS-reduces P_i before the HPR search (P_n untouched); the half-observed
+    sphere still gets a view of its hidden side."""
+    import sempnbv_cli.planners.whole as whole
+
+    seen = []
+    real = whole.score_candidates
+    monkeypatch.setattr(whole, "score_candidates",
+                        lambda occ, pn, *a, **k: seen.append((len(occ), len(pn))) or real(occ, pn, *a, **k))
+    ctx = _ctx()
+    n_inp = len(completion_input(ctx.observed.xyz))
+    for cap, expected in ((0, n_inp), (150, 150)):
+        opts = FAST.model_copy(update={"hpr_occluder_max_points": cap})
+        res = WholeNBVPlanner(None, opts).plan(_ctx(options=opts))
+        assert seen[-1][0] == expected and n_inp > 150
+        assert camera_centre(res.T_world_cam)[0] < CENTRE[0] - 0.25
+    assert seen[0][1] == seen[-1][1]
+
+
 def test_revisit_exclusion_skips_candidates_near_captured_views():
     """With options.revisit_min_deg, a candidate within that angle of a captured view is passed over (the next
     admissible one is taken); if all are revisits, the best revisit is still taken."""

@@ -1,0 +1,164 @@
+"""`sempnbv train-stereo` and `sempnbv eval-stereo` (the IGEV-family network on stereo.h5, paper Table II)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from sempnbv_cli.cli.common import ConfigOpt, SetOpt, console, out_console, progress_bar, user_errors
+from sempnbv_cli.config import load_stage_config
+from sempnbv_cli.config.stereo import StereoTrainConfig
+from sempnbv_cli.errors import InputError
+
+SECTION = "stereo_train"
+SGBM_SECTION = "sgbm"
+
+DeviceOpt = Annotated[str, typer.Option(help="Torch device: cpu or cuda.")]
+ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (config: threads).")]
+
+
+def _train_hook(bar):
+    """Rich progress for training events (see sempnbv_cli.training.stereo.Progress)."""
+    tasks: dict[str, int] = {}
+
+    def hook(event: str, **info) -> None:
+        if event == "start":
+            tasks["train"] = bar.add_task("training", total=info["steps"], completed=info["done"])
+        elif event == "step":
+            bar.update(tasks["train"], advance=1,
+                       description=f"training loss {info['loss']:.3f} EPE {info['epe_px']:.2f} px")
+        elif event == "val_start":
+            tasks["val"] = bar.add_task("  validation", total=info["pairs"])
+        elif event == "val_step":
+            bar.advance(tasks["val"])
+        elif event == "val_end":
+            if "val" in tasks:
+                bar.remove_task(tasks.pop("val"))
+            m = info["metrics"]
+            val = f", val EPE {m['val_epe_px']:.3f} px, Bad-2 {m['val_bad_2.0']:.1f} %" if "val_epe_px" in m else ""
+            bar.console.print(f"step {m['step']}: loss {m['train_loss']:.3f}, train EPE {m['train_epe_px']:.3f} px, "
+                              f"lr {m['lr']:.2e}, {m['s_per_step']:.2f} s/step{val}", highlight=False)
+    return hook
+
+
+def train_stereo(
+    ctx: typer.Context,
+    data: Annotated[Path, typer.Option(help="stereo.h5 from gen-dataset (plants or --kind stereo-generic).")],
+    model: Annotated[str | None, typer.Option(help="Model config: tiny (CPU, 2.1 M parameters) or paper "
+                                                   "(Selective-IGEV-shaped, 13.1 M) (config: model).")] = None,
+    out: Annotated[Path, typer.Option(help="Run folder: best.pt, last.pt, history.json, manifest.")] = Path(
+        "runs/stereo"),
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    steps: Annotated[int | None, typer.Option(help="Optimiser steps in total (config: steps).")] = None,
+    batch_size: Annotated[int | None, typer.Option(help="Crops per step (config: batch_size).")] = None,
+    lr: Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed (config: seed).")] = None,
+    threads: ThreadsOpt = None,
+    device: DeviceOpt = "cpu",
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")] = False,
+    init_from: Annotated[Path | None, typer.Option(
+        help="Initial weights: another stereo checkpoint (e.g. trained on the generic set).")] = None,
+    stop_after: Annotated[int | None, typer.Option(
+        help="Stop after this many steps in this call (continue later with --resume).")] = None,
+) -> None:
+    """Train the stereo network (sequence loss, AdamW, OneCycle, crops and photometric jitter, validation EPE,
+    best.pt and last.pt). Killed runs continue with --resume; fine-tune with --init-from."""
+    with user_errors(ctx):
+        if model is not None and model not in ("tiny", "paper"):
+            raise InputError(f"--model {model!r}: expected tiny or paper")
+        flags = {"model": model, "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed,
+                 "threads": threads}
+        cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, flags)
+        from sempnbv_cli.training.stereo import train_stereo as run
+
+        with progress_bar() as bar:
+            res = run(cfg, data, out, device=device, resume=resume, init_from=init_from, stop_after=stop_after,
+                      progress=_train_hook(bar))
+        if res.best is not None and res.best_value is not None:
+            out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at step {res.best_step})")
+        out_console.print(f"last: {res.last} (step {res.steps}/{cfg.steps})")
+        out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
+
+
+def _labelled(values: list[str] | None) -> dict[str, Path]:
+    """`LABEL=PATH` or `PATH` (labelled by its file name) → {label: path}."""
+    out: dict[str, Path] = {}
+    for v in values or []:
+        label, sep, path = v.rpartition("=")
+        label, path = (label.strip(), path) if sep else (Path(v).stem, v)
+        if not label:
+            raise InputError(f"--ckpt {v!r}: expected LABEL=PATH")
+        if label in out:
+            raise InputError(f"--ckpt: two checkpoints labelled {label!r}")
+        out[label] = Path(path)
+    return out
+
+
+def eval_stereo(
+    ctx: typer.Context,
+    data: Annotated[Path, typer.Option(help="The plant stereo.h5 (its test split is evaluated).")],
+    ckpt: Annotated[list[str] | None, typer.Option(
+        help="Network checkpoint as LABEL=PATH, repeatable, e.g. 'tiny · plants=runs/stereo/best.pt'.")] = None,
+    sgbm: Annotated[bool, typer.Option(help="Include the OpenCV SGBM row (config section sgbm).")] = True,
+    out: Annotated[Path, typer.Option(help="Output folder for table2.json / table2.md.")] = Path("runs/stereo_eval"),
+    split: Annotated[str, typer.Option(help="Split to evaluate: test, val or train.")] = "test",
+    max_pairs: Annotated[int | None, typer.Option(min=1, help="Evaluate only the first k pairs.")] = None,
+    iters: Annotated[int | None, typer.Option(min=1, help="GRU iterations (config: valid_iters, else the "
+                                                          "model's).")] = None,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    threads: ThreadsOpt = None,
+    device: DeviceOpt = "cpu",
+) -> None:
+    """Evaluate stereo checkpoints and SGBM like the paper's Table II: Bad 0.5 / 2 / 4 / 5 (%) and EPE (px) per
+    image, averaged, on all valid pixels and on plant pixels, beside the paper's values."""
+    with user_errors(ctx):
+        if split not in ("train", "val", "test"):
+            raise InputError(f"--split {split!r}: expected train, val or test")
+        cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, {"threads": threads})
+        from sempnbv_cli.models.stereo.sgbm import SGBMConfig
+
+        sgbm_cfg = load_stage_config(SGBMConfig, SGBM_SECTION, config, set_)
+        checkpoints = _labelled(ckpt)
+        from sempnbv_cli.io.manifest import RunRecord
+        from sempnbv_cli.training.stereo_eval import evaluate_stereo, write_table
+
+        record = RunRecord(out, "stereo_eval", {SECTION: cfg, SGBM_SECTION: sgbm_cfg}, cfg.seed)
+        for p in [data, *checkpoints.values()]:
+            record.add_input(p)
+        with progress_bar() as bar:
+            task = bar.add_task(f"evaluating {split}", total=None)
+
+            def hook(event: str, **info) -> None:
+                if event == "start":
+                    bar.update(task, total=info["total"])
+                elif event == "pair":
+                    bar.advance(task)
+
+            result = evaluate_stereo(data, checkpoints, sgbm=sgbm, sgbm_config=sgbm_cfg, split=split,
+                                     max_pairs=max_pairs, device=device, threads=cfg.threads,
+                                     iters=iters or cfg.valid_iters, progress=hook)
+        js, md = write_table(result, out)
+        record.add_output(js)
+        record.add_output(md)
+        record.finish(pairs=result["pairs"], rows={k: {s: v[s] for s in ("all", "plant")}
+                                                   for k, v in result["rows"].items()})
+        console.print(md.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
+        out_console.print(f"table: {md}; json: {js}")
+
+
+def export_stereo(
+    ctx: typer.Context,
+    src: Annotated[Path, typer.Argument(help="Training checkpoint (best.pt or last.pt).")],
+    dst: Annotated[Path, typer.Argument(help="Inference checkpoint to write, e.g. data/models/stereo_tiny.pt.")],
+) -> None:
+    """Write an inference-only copy of a stereo training checkpoint (no optimiser or scheduler state): the file
+    to ship or to pass to `stereo predict --ckpt` and `run-nbv --depth net --stereo-ckpt`."""
+    with user_errors(ctx):
+        from sempnbv_cli.models.stereo.checkpoint import export_weights
+
+        path = export_weights(src, dst)
+        out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")

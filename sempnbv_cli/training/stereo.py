@@ -1,0 +1,315 @@
+"""`sempnbv train-stereo`: IGEV-family training on stereo.h5 (reference/stereo.md §1.3).
+
+Loss (upstream `sequence_loss`): SmoothL1 of the convex-upsampled initial disparity d0 plus
+Σ_i γ_adj^(N−1−i) · L1(d_i) over the N iterates, γ_adj = γ^(15/(N−1)), each a mean over the valid pixels
+(valid & gt < the model's max_disp). AdamW (eps 1e-8), OneCycle (max lr, steps + 100, pct_start 0.01, linear,
+no momentum cycling), gradient-norm clipping at 1, BatchNorm2d frozen only with `freeze_bn` (upstream's choice for
+fine-tuning; from scratch it lets the context activations explode). Random crops and photometric jitter
+(`datasets.torch_stereo`). Validation every `val_every` steps on full images (`StereoPredictor`, valid_iters):
+per-image EPE / Bad-x (`eval.stereo`), mean over images; the best val EPE writes `best.pt`, every validation and
+every `save_every` steps write `last.pt`; `history.json` lists the validations.
+
+Determinism: model init from (seed); sample k = step·B + j of the run is pair perm_e[k mod n] of epoch
+e = k div n, with perm_e drawn from (seed, epoch), and its crop and jitter from (seed, epoch, row). The
+network has no randomness of its own. So a run resumed from `last.pt` takes exactly the steps of an
+uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch.utils.data import DataLoader, Sampler
+
+from sempnbv_cli.config.stereo import StereoTrainConfig
+from sempnbv_cli.datasets.torch_stereo import StereoAugment, StereoH5Dataset, holdout_rows
+from sempnbv_cli.errors import ConfigError, InputError
+from sempnbv_cli.io.atomic import write_json
+from sempnbv_cli.io.hdf5 import STEREO, decode, open_dataset, split_length
+from sempnbv_cli.io.manifest import RunRecord
+from sempnbv_cli.models.stereo.checkpoint import (
+    extract_state_dict,
+    load_checkpoint,
+    load_weights,
+    model_config_from_plain,
+    plain,
+    save_checkpoint,
+    torch_load,
+)
+from sempnbv_cli.models.stereo.config import STEREO_CONFIGS, IGEVConfig
+from sempnbv_cli.models.stereo.igev import IGEVStereo, StereoOutput, build_stereo_model, normalize
+from sempnbv_cli.models.stereo.inference import StereoPredictor
+from sempnbv_cli.training.completion import derive_seed, resolve_device
+
+SECTION = "stereo_train"
+#: Config fields a resumed run may change; any other difference is refused.
+RESUME_MAY_CHANGE = ("val_every", "save_every", "threads", "workers")
+#: Progress callback: progress(event, **info); events start(steps, done), step(step, loss, epe_px, lr),
+#: val_start(pairs), val_step(), val_end(metrics).
+Progress = Callable[..., None]
+
+
+@dataclass
+class StereoTrainResult:
+    """Where a training run left its outputs, and its summary."""
+
+    out_dir: Path
+    last: Path
+    best: Path | None
+    steps: int
+    best_metric: str
+    best_value: float | None
+    best_step: int | None
+    history: list[dict] = field(default_factory=list)
+
+
+def loss_weights(n: int, gamma: float = 0.9) -> list[float]:
+    """Weights of the N iterates: γ_adj^(N−1−i), γ_adj = γ^(15/(N−1)) (1 for N = 1)."""
+    if n == 1:
+        return [1.0]
+    g = gamma ** (15.0 / (n - 1))
+    return [g ** (n - 1 - i) for i in range(n)]
+
+
+def _masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    return (x * mask).sum() / mask.sum().clamp(min=1)
+
+
+def sequence_loss(out: StereoOutput, gt: torch.Tensor, valid: torch.Tensor, max_disp: float,
+                  gamma: float = 0.9) -> tuple[torch.Tensor, dict[str, float]]:
+    """The upstream loss of `out` against gt (B,1,H,W) px on valid (B,1,H,W) & gt < max_disp; 0 without valid
+    pixels. Returns (loss, {"epe_px": mean |d_N − gt|, "n_px"})."""
+    mask = (valid & (gt < max_disp) & (gt > 0)).to(gt.dtype)
+    loss = _masked_mean(F.smooth_l1_loss(out.init_disparity, gt, reduction="none"), mask)
+    for w, d in zip(loss_weights(len(out.disparities), gamma), out.disparities):
+        loss = loss + w * _masked_mean((d - gt).abs(), mask)
+    epe = float(_masked_mean((out.disparities[-1].detach() - gt).abs(), mask))
+    return loss, {"epe_px": epe, "n_px": int(mask.sum())}
+
+
+def build_model(model_config: IGEVConfig, seed: int) -> IGEVStereo:
+    """The network of `model_config`, initialised from `seed` without touching the caller's RNG state."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(derive_seed(seed, 0))
+        return build_stereo_model(model_config)
+
+
+class StepBatches(Sampler):
+    """Batches of steps [start, end): step s holds samples k = s·B … s·B + B − 1, sample k being
+    (epoch k div n, index perm_epoch[k mod n]) with perm_epoch a seeded permutation of the n pairs."""
+
+    def __init__(self, n: int, batch_size: int, seed: int, start: int, end: int):
+        self.n, self.batch_size, self.seed, self.start, self.end = n, batch_size, seed, start, end
+        self._perms: dict[int, list[int]] = {}
+
+    def _perm(self, epoch: int) -> list[int]:
+        if epoch not in self._perms:
+            g = torch.Generator().manual_seed(derive_seed(self.seed, 1, epoch))
+            self._perms = {epoch: torch.randperm(self.n, generator=g).tolist()}
+        return self._perms[epoch]
+
+    def __len__(self) -> int:
+        return max(self.end - self.start, 0)
+
+    def __iter__(self) -> Iterator[list[tuple[int, int]]]:
+        for s in range(self.start, self.end):
+            batch = []
+            for k in range(s * self.batch_size, (s + 1) * self.batch_size):
+                epoch = k // self.n
+                batch.append((epoch, self._perm(epoch)[k % self.n]))
+            yield batch
+
+
+def split_rows(data: Path, cfg: StereoTrainConfig) -> tuple[list[int], str, list[int]]:
+    """(train rows, val split name, val rows): the file's val split (≤ val_pairs, evenly spread) when it has
+    pairs, else scenes held out of train (`holdout_rows`)."""
+    with open_dataset(data, STEREO) as f:
+        n_train, n_val = split_length(f, "train"), split_length(f, "val")
+        scenes = decode(f["train"]["scene"][:]) if n_train else []
+    if n_train == 0:
+        raise InputError(f"{data}: the train split has no stereo pairs")
+    if n_val > 0 and cfg.val_pairs > 0:
+        pick = np.unique(np.linspace(0, n_val - 1, min(cfg.val_pairs, n_val)).round().astype(int))
+        return list(range(n_train)), "val", pick.tolist()
+    train, val = holdout_rows(scenes, cfg.val_pairs, cfg.seed)
+    return train, "train", val
+
+
+def validate(model: IGEVStereo, ds: StereoH5Dataset, device: torch.device, iters: int,
+             progress: Progress | None = None) -> dict[str, float]:
+    """Mean over the pairs of `ds` (full images) of the per-image EPE and Bad-x (all valid pixels), eval mode."""
+    from sempnbv_cli.eval.stereo import mean_metrics, stereo_metrics
+
+    was_training = model.training
+    predictor = StereoPredictor(model, device, iters=iters)
+    per = []
+    try:
+        for i in range(len(ds)):
+            raw = ds.read(i)
+            pred = predictor.predict(raw["left"], raw["right"])
+            per.append(stereo_metrics(pred, raw["disparity"], valid=raw["valid"]))
+            if progress is not None:
+                progress("val_step")
+    finally:
+        model.train(was_training)
+    m = mean_metrics(per)
+    return {f"val_{k}": v for k, v in m.items()}
+
+
+def _check_resume(ckpt: dict, cfg: StereoTrainConfig, path: Path) -> None:
+    old = ckpt.get("train_config") or {}
+    new = cfg.model_dump(mode="json")
+    diff = [f"{k} ({old.get(k)!r} → {v!r})" for k, v in new.items() if k not in RESUME_MAY_CHANGE and old.get(k) != v]
+    if diff:
+        raise ConfigError(f"{path}: --resume with a config that differs from the run's in {', '.join(diff)}; "
+                          f"only {', '.join(RESUME_MAY_CHANGE)} may change (or use another --out)")
+
+
+def augment_of(cfg: StereoTrainConfig) -> StereoAugment:
+    return StereoAugment(brightness=cfg.brightness, contrast=cfg.contrast, saturation=tuple(cfg.saturation),
+                         gamma=tuple(cfg.gamma), asymmetric_prob=cfg.asymmetric_prob, y_jitter_px=cfg.y_jitter_px)
+
+
+def _set_train_mode(model: IGEVStereo, freeze_bn: bool) -> None:
+    model.train()
+    if freeze_bn:
+        model.freeze_bn()
+
+
+def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, device: str = "cpu",
+                 resume: bool = False, init_from: str | Path | None = None, stop_after: int | None = None,
+                 model_config: IGEVConfig | None = None, progress: Progress | None = None) -> StereoTrainResult:
+    """Train the stereo model of `cfg.model` on the train split of `data` (stereo.h5) into `out`.
+
+    `resume`: continue from `out/last.pt` (same config except RESUME_MAY_CHANGE). `init_from`: initial weights
+    from another stereo checkpoint (fine-tuning, e.g. generic → plants; ignored when resuming). `stop_after`:
+    end after this many steps in this call (continue later with resume). `model_config`: an IGEVConfig instead
+    of STEREO_CONFIGS[cfg.model] (tests). Writes last.pt, best.pt, history.json, resolved_config.yaml and
+    manifest.json."""
+    data, out = Path(data), Path(out)
+    dev = resolve_device(device)
+    last_path, best_path = out / "last.pt", out / "best.pt"
+    if not resume and last_path.exists():
+        raise InputError(f"{out}: already holds a training run (last.pt); pass --resume to continue it or "
+                         "choose another --out")
+    if resume and not last_path.exists():
+        raise InputError(f"{last_path}: checkpoint not found, nothing to resume (drop --resume to start)")
+    train_rows, val_split, val_rows = split_rows(data, cfg)
+    ckpt = load_checkpoint(last_path) if resume else None
+    if ckpt is not None:
+        _check_resume(ckpt, cfg, last_path)
+        mcfg = model_config_from_plain(ckpt["model_config"], str(last_path))
+    else:
+        mcfg = model_config if model_config is not None else STEREO_CONFIGS[cfg.model]
+    train_ds = StereoH5Dataset(data, "train", train_rows, train=True, crop_hw=tuple(cfg.crop_hw),
+                               augment=augment_of(cfg), seed=cfg.seed)
+    val_ds = StereoH5Dataset(data, val_split, val_rows) if val_rows else None
+    train_iters = cfg.train_iters or mcfg.train_iters
+    valid_iters = cfg.valid_iters or mcfg.valid_iters
+
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(cfg.threads)
+    record = RunRecord(out, SECTION, cfg, cfg.seed)
+    record.add_input(data)
+    try:
+        model = build_model(mcfg, cfg.seed)
+        if init_from is not None and ckpt is None:
+            record.add_input(init_from)
+            load_weights(model, extract_state_dict(torch_load(init_from), str(init_from)), str(init_from))
+        model.to(dev)
+        opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, eps=1e-8)
+        sched = torch.optim.lr_scheduler.OneCycleLR(
+            opt, cfg.lr, total_steps=cfg.steps + cfg.schedule_extra_steps, pct_start=cfg.pct_start,
+            cycle_momentum=False, anneal_strategy="linear")
+        step, history = 0, []
+        best = {"metric": "val_epe_px" if val_ds is not None else "train_epe_px", "value": None, "step": None}
+        running = {"loss": 0.0, "epe_px": 0.0, "n": 0, "seconds": 0.0}
+        if ckpt is not None:
+            load_weights(model, ckpt["model_state"], str(last_path))
+            opt.load_state_dict(ckpt["optimizer"])
+            sched.load_state_dict(ckpt["scheduler"])
+            step = int(ckpt["step"])
+            history, best = list(ckpt.get("history", [])), dict(ckpt.get("best", best))
+            running = dict(ckpt.get("running", running))
+        start = step
+        end = cfg.steps if stop_after is None else min(cfg.steps, start + stop_after)
+        loader = DataLoader(train_ds, batch_sampler=StepBatches(len(train_ds), cfg.batch_size, cfg.seed, start, end),
+                            num_workers=cfg.workers)
+        if progress is not None:
+            progress("start", steps=cfg.steps, done=start)
+
+        def payload(metrics: dict) -> dict:
+            return {"model_name": cfg.model, "model_config": plain(mcfg), "model_state": model.state_dict(),
+                    "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "step": step,
+                    "train_config": cfg.model_dump(mode="json"), "metrics": metrics, "best": best,
+                    "history": history, "running": running,
+                    "init_from": str(init_from) if init_from is not None else (ckpt or {}).get("init_from")}
+
+        _set_train_mode(model, cfg.freeze_bn)
+        for batch in loader:
+            t0 = time.perf_counter()
+            left = normalize(batch["left"].to(dev))
+            right = normalize(batch["right"].to(dev))
+            gt, valid = batch["disparity"].to(dev), batch["valid"].to(dev)
+            res = model(left, right, iters=train_iters)
+            loss, info = sequence_loss(res, gt, valid, float(mcfg.max_disp), cfg.loss_gamma)
+            value = float(loss.detach())
+            if not math.isfinite(value):
+                raise ConfigError(f"training diverged at step {step + 1}: loss {value} (lower lr?)")
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.clip_grad_norm > 0:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.clip_grad_norm)
+            lr = opt.param_groups[0]["lr"]
+            opt.step()
+            sched.step()
+            step += 1
+            running = {"loss": running["loss"] + value, "epe_px": running["epe_px"] + info["epe_px"],
+                       "n": running["n"] + 1, "seconds": running["seconds"] + time.perf_counter() - t0}
+            if progress is not None:
+                progress("step", step=step, loss=value, epe_px=info["epe_px"], lr=lr)
+            if step % cfg.val_every == 0 or step == cfg.steps:
+                n = max(running["n"], 1)
+                metrics = {"step": step, "lr": lr, "train_loss": running["loss"] / n,
+                           "train_epe_px": running["epe_px"] / n, "s_per_step": running["seconds"] / n}
+                if val_ds is not None:
+                    if progress is not None:
+                        progress("val_start", pairs=len(val_ds))
+                    metrics.update(validate(model, val_ds, dev, valid_iters, progress))
+                    _set_train_mode(model, cfg.freeze_bn)
+                value = metrics.get(best["metric"])
+                improved = value is not None and math.isfinite(value) and (
+                    best["value"] is None or value < best["value"])
+                if improved:
+                    best = {"metric": best["metric"], "value": value, "step": step}
+                history.append(metrics)
+                running = {"loss": 0.0, "epe_px": 0.0, "n": 0, "seconds": 0.0}
+                save_checkpoint(last_path, payload(metrics))
+                if improved:
+                    save_checkpoint(best_path, payload(metrics))
+                write_json(out / "history.json", history)
+                if progress is not None:
+                    progress("val_end", metrics=metrics)
+            elif step % cfg.save_every == 0 or step == end:
+                save_checkpoint(last_path, payload(history[-1] if history else {}))
+        if start == end and not last_path.exists():
+            save_checkpoint(last_path, payload({}))
+        for p in (last_path, best_path, out / "history.json"):
+            if p.exists():
+                record.add_output(p)
+        n_params = sum(p.numel() for p in model.parameters())
+        record.finish(model=cfg.model, model_config=plain(mcfg), parameters=n_params, device=str(dev), steps=step,
+                      best=best, resumed_from_step=start if resume else None, train_pairs=len(train_ds),
+                      val_pairs=len(val_ds) if val_ds is not None else 0, val_split=val_split,
+                      train_iters=train_iters, valid_iters=valid_iters)
+    finally:
+        torch.set_num_threads(old_threads)
+    return StereoTrainResult(out, last_path, best_path if best_path.exists() else None, step, best["metric"],
+                             best["value"], best["step"], history)
