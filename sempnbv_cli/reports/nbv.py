@@ -425,7 +425,7 @@ def _stereo_depth(d: _Data) -> str | None:
         return None
     header = ["planner", "depth", "episodes"]
     for s in d.suffixes:
-        header += [f"coverage {s} GT depth (%)", f"coverage {s} stereo (%)", f"change {s} (points)"]
+        header += [f"coverage {s} GT depth (%)", f"coverage {s} stereo (%)", f"change {s} (pp)"]
     rows = []
     for g, st in pairs:
         common = d.common(g, st)

@@ -12,6 +12,7 @@ FINAL = {
     "even:38": {"boxwood": 800, "taro": 400}, "whole": {"boxwood": 1100, "taro": 600},
     "semp": {"boxwood": 1200, "taro": 550}, "semp:stem": {"boxwood": 900, "taro": 560},
     "pred:r100": {"boxwood": 1010, "taro": 505}, "oracle": {"boxwood": 1300, "taro": 700},
+    "whole@sgbm": {"boxwood": 880, "taro": 420},
 }
 VIEWS = {"even:4": 20, "even:38": 3}
 
@@ -47,7 +48,7 @@ def _write_run(folder, planners, seeds=(0, 1)):
 
 def test_full_report_numbers(tmp_path):
     a = _write_run(tmp_path / "a", ["even:11", "even:4", "even:38", "whole", "semp"])
-    b = _write_run(tmp_path / "b", ["even:11", "semp:stem", "pred:r100", "oracle"])
+    b = _write_run(tmp_path / "b", ["even:11", "semp:stem", "pred:r100", "oracle", "whole@sgbm"])
     rep = write_report([a, b], tmp_path / "rep")
     md = rep.markdown.read_text()
     assert [p.name for p in rep.figures] == ["fig6_even_space.png", "fig7_radius.png", "fig8_organs.png",
@@ -71,6 +72,11 @@ def test_full_report_numbers(tmp_path):
     st = md.split("## System time")[1].split("## ")[0]
     assert "| even:11 | 8 | 98.0 ± 0.0 | 0.10 | 7.0 | 100.2 |" in st and "234.2" in st and "145.7" in st
     assert "clouds/taro-0__oracle__s1.ply" in md
+    # GT vs stereo depth: whole 27.5 / 15 % coverage at 2 mm, whole@sgbm 22 / 10.5 %: paired change −5.5, −4.5 pp
+    sd = md.split("## Ground-truth vs stereo depth")[1].split("## ")[0]
+    row = next(line for line in sd.splitlines() if line.startswith("| whole | sgbm |")).split("|")
+    assert row[3].strip() == "4" and row[4].startswith(" 21.2") and row[5].startswith(" 16.2")
+    assert row[6].startswith(" -5.0 ± ")
 
 
 def test_sections_without_data_are_left_out_with_a_note(tmp_path):
