@@ -26,6 +26,7 @@ import torch
 from sempnbv_cli import __version__
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import atomic_path
+from sempnbv_cli.models.weights import mismatch_message, require_state_dict
 
 FORMAT = "sempnbv.completion_checkpoint"
 FORMAT_VERSION = 1
@@ -134,11 +135,8 @@ def extract_state_dict(data: Any, source: str = "checkpoint") -> dict[str, torch
         sd = data["model"]
     else:
         sd = data
-    if not isinstance(sd, dict) or not sd or not all(isinstance(v, torch.Tensor) for v in sd.values()):
-        keys = ", ".join(sorted(map(str, data))[:8]) if isinstance(data, dict) else type(data).__name__
-        raise InputError(f"{source}: no model state dict found (expected {{'base_model': state_dict}} as in "
-                         f"official AdaPoinTr checkpoints, or a sempnbv checkpoint; found {keys})")
-    return {(k[len("module."):] if k.startswith("module.") else k): v for k, v in sd.items()}
+    return require_state_dict(sd, data, source, "{'base_model': state_dict} as in official AdaPoinTr "
+                              "checkpoints, or a sempnbv checkpoint")
 
 
 def load_weights(model: torch.nn.Module, state: dict[str, torch.Tensor], source: str = "checkpoint") -> None:
@@ -154,15 +152,9 @@ def load_weights(model: torch.nn.Module, state: dict[str, torch.Tensor], source:
             else:
                 bad_shape.append(f"{k} {tuple(v.shape)} vs model {tuple(own[k].shape)}")
         fixed[k] = v
-    missing = sorted(set(own) - set(fixed))
-    unexpected = sorted(set(fixed) - set(own))
-    if missing or unexpected or bad_shape:
-        parts = []
-        for label, items in (("missing", missing), ("unexpected", unexpected), ("shape mismatch", bad_shape)):
-            if items:
-                more = f" (+{len(items) - 3} more)" if len(items) > 3 else ""
-                parts.append(f"{len(items)} {label}: {', '.join(items[:3])}{more}")
-        raise InputError(f"{source}: weights do not fit the model ({'; '.join(parts)}); official AdaPoinTr "
+    problem = mismatch_message(own, fixed, bad_shape)
+    if problem:
+        raise InputError(f"{source}: weights do not fit the model ({problem}); official AdaPoinTr "
                          "weights fit only the 'paper' config")
     model.load_state_dict(fixed, strict=True)
 

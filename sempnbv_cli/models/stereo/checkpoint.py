@@ -25,6 +25,7 @@ from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import atomic_path
 from sempnbv_cli.models.completion.checkpoint import plain, torch_load
 from sempnbv_cli.models.stereo.config import IGEVConfig
+from sempnbv_cli.models.weights import mismatch_message, require_state_dict
 
 FORMAT = "sempnbv.stereo_checkpoint"
 FORMAT_VERSION = 1
@@ -95,28 +96,18 @@ def extract_state_dict(data: Any, source: str = "checkpoint") -> dict[str, torch
         sd = data["state_dict"]
     else:
         sd = data
-    if not isinstance(sd, dict) or not sd or not all(isinstance(v, torch.Tensor) for v in sd.values()):
-        keys = ", ".join(sorted(map(str, data))[:8]) if isinstance(data, dict) else type(data).__name__
-        raise InputError(f"{source}: no model state dict found (expected a sempnbv stereo checkpoint or a "
-                         f"state dict; found {keys})")
-    return {(k[len("module."):] if k.startswith("module.") else k): v for k, v in sd.items()}
+    return require_state_dict(sd, data, source, "a sempnbv stereo checkpoint or a state dict")
 
 
 def load_weights(model: torch.nn.Module, state: dict[str, torch.Tensor], source: str = "checkpoint") -> None:
     """Load `state` into `model` strictly; mismatches raise an InputError listing missing / unexpected /
     misshaped keys."""
     own = model.state_dict()
-    missing = sorted(set(own) - set(state))
-    unexpected = sorted(set(state) - set(own))
     bad_shape = [f"{k} {tuple(v.shape)} vs model {tuple(own[k].shape)}" for k, v in state.items()
                  if k in own and tuple(v.shape) != tuple(own[k].shape)]
-    if missing or unexpected or bad_shape:
-        parts = []
-        for label, items in (("missing", missing), ("unexpected", unexpected), ("shape mismatch", bad_shape)):
-            if items:
-                more = f" (+{len(items) - 3} more)" if len(items) > 3 else ""
-                parts.append(f"{len(items)} {label}: {', '.join(items[:3])}{more}")
-        raise InputError(f"{source}: weights do not fit the stereo model ({'; '.join(parts)}); is it a checkpoint "
+    problem = mismatch_message(own, state, bad_shape)
+    if problem:
+        raise InputError(f"{source}: weights do not fit the stereo model ({problem}); is it a checkpoint "
                          "of another --model?")
     model.load_state_dict(state, strict=True)
 
