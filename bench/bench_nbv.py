@@ -43,7 +43,8 @@ def random_tiny_checkpoint(folder: Path) -> Path:
     import torch
 
     from sempnbv_cli.models.completion import COMPLETION_CONFIGS, build_completion_model
-    from sempnbv_cli.models.completion.checkpoint import plain, save_checkpoint
+    from sempnbv_cli.models.completion.checkpoint import save_checkpoint
+    from sempnbv_cli.models.weights import plain
 
     torch.manual_seed(0)
     cfg = COMPLETION_CONFIGS["tiny"]

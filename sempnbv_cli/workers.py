@@ -1,4 +1,5 @@
-"""Process-pool plumbing shared by the stages that fan out over workers (datasets, NBV episodes)."""
+"""Thread and process-pool plumbing shared by the stages: worker processes pinned to one native thread
+(datasets, NBV episodes) and a scoped torch thread count (inference, evaluation)."""
 
 from __future__ import annotations
 
@@ -24,3 +25,21 @@ def single_threaded_workers() -> Iterator[None]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+@contextlib.contextmanager
+def torch_threads(n: int | None) -> Iterator[None]:
+    """Run the block with `n` torch CPU threads (None: leave as is), then restore the previous count."""
+    if n is None:
+        yield
+        return
+    import torch
+
+    old = torch.get_num_threads()
+    if old != n:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != old:
+            torch.set_num_threads(old)

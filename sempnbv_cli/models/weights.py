@@ -1,8 +1,12 @@
-"""State-dict plumbing shared by the completion and stereo checkpoints: pick and validate the state dict of a
-loaded file, and describe why weights do not fit a model, in one line."""
+"""Checkpoint plumbing shared by the completion and stereo models: safe loading of a file, plain-data
+conversion of configs, picking and validating the state dict, and a one-line account of weights that do not
+fit a model."""
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -30,3 +34,36 @@ def mismatch_message(own: dict[str, torch.Tensor], state: dict[str, Any], bad_sh
             more = f" (+{len(items) - 3} more)" if len(items) > 3 else ""
             parts.append(f"{len(items)} {label}: {', '.join(items[:3])}{more}")
     return "; ".join(parts) or None
+
+
+def plain(obj: Any) -> Any:
+    """Dataclasses / tuples / numpy scalars → dicts, lists and Python scalars (weights_only-safe)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        obj = dataclasses.asdict(obj)
+    if hasattr(obj, "model_dump"):
+        obj = obj.model_dump(mode="json")
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, torch.Tensor):
+        return obj.item()
+    return obj
+
+
+def torch_load(path: str | Path, map_location: str | torch.device = "cpu") -> Any:
+    """`torch.load(path, weights_only=True)` with an InputError for a missing, corrupt or unsafe file."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: checkpoint not found")
+    try:
+        return torch.load(p, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        if "weights only" in str(e).lower() or "weights_only" in str(e).lower():
+            raise InputError(f"{p}: checkpoint holds Python objects that weights_only loading refuses "
+                             f"({first}); only plain-data checkpoints are accepted") from None
+        raise InputError(f"{p}: not a readable checkpoint (corrupt or truncated?): {first}") from None
+    except Exception as e:  # torch.load of arbitrary bytes raises anything from IndexError to RuntimeError
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise InputError(f"{p}: not a readable checkpoint (corrupt or truncated?): {first}") from None

@@ -38,10 +38,10 @@ from sempnbv_cli.models.completion.checkpoint import (
     load_checkpoint,
     load_weights,
     model_config_from_plain,
-    plain,
     save_checkpoint,
-    torch_load,
 )
+from sempnbv_cli.models.weights import plain, torch_load
+from sempnbv_cli.training.common import derive_seed, resolve_device
 from sempnbv_cli.training.schedules import bn_momentum, make_scheduler, param_groups, set_bn_momentum
 
 #: Config fields a resumed run may change; any other difference is refused.
@@ -64,20 +64,6 @@ class TrainResult:
     best_value: float | None
     best_epoch: int | None
     history: list[dict] = field(default_factory=list)
-
-
-def derive_seed(*parts: int) -> int:
-    """A 63-bit seed from integer parts (SeedSequence hashing: independent streams per tuple)."""
-    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1, np.uint64)[0] >> np.uint64(1))
-
-
-def resolve_device(device: str) -> torch.device:
-    """`cpu` or `cuda[:k]`; an InputError when CUDA is asked for but unavailable."""
-    if device not in ("cpu",) and not device.startswith("cuda"):
-        raise InputError(f"--device {device!r}: expected cpu or cuda")
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise InputError(f"--device {device}: this torch build or machine has no CUDA device")
-    return torch.device(device)
 
 
 def with_dense(out: Any, dense: torch.Tensor) -> Any:

@@ -99,8 +99,9 @@ def evaluate_completion(data: str | Path, combined: str | Path | None = None,
     Returns the JSON-ready result: {"split", "data", "units", "rows": {"combined"|"individual"|"baseline":
     {class: {f_score, cd_l1, cd_l2, n}, "overall": ...}}, "paper": PAPER_TABLE_I, "checkpoints", "per_pair"}.
     `max_pairs` caps the pairs per class (first k). progress(event, **info): start(total), pair()."""
-    from sempnbv_cli.models.completion.inference import Completer, torch_threads
-    from sempnbv_cli.training.completion import resolve_device
+    from sempnbv_cli.models.completion.inference import Completer
+    from sempnbv_cli.training.common import resolve_device
+    from sempnbv_cli.workers import torch_threads
 
     if combined is None and not individual:
         raise InputError("eval-completion: give a combined checkpoint (--ckpt) and/or --individual CLASS=PATH")

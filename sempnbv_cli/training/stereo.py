@@ -39,14 +39,13 @@ from sempnbv_cli.models.stereo.checkpoint import (
     load_checkpoint,
     load_weights,
     model_config_from_plain,
-    plain,
     save_checkpoint,
-    torch_load,
 )
 from sempnbv_cli.models.stereo.config import STEREO_CONFIGS, IGEVConfig
 from sempnbv_cli.models.stereo.igev import IGEVStereo, StereoOutput, build_stereo_model, normalize
 from sempnbv_cli.models.stereo.inference import StereoPredictor
-from sempnbv_cli.training.completion import derive_seed, resolve_device
+from sempnbv_cli.models.weights import plain, torch_load
+from sempnbv_cli.training.common import derive_seed, resolve_device
 
 SECTION = "stereo_train"
 #: Config fields a resumed run may change; any other difference is refused.

@@ -144,7 +144,8 @@ def _random_tiny_checkpoint(path, seed):
     import torch
 
     from sempnbv_cli.models.completion import COMPLETION_CONFIGS, build_completion_model
-    from sempnbv_cli.models.completion.checkpoint import plain, save_checkpoint
+    from sempnbv_cli.models.completion.checkpoint import save_checkpoint
+    from sempnbv_cli.models.weights import plain
 
     torch.manual_seed(seed)
     cfg = COMPLETION_CONFIGS["tiny"]

@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.models.stereo.checkpoint import plain, save_checkpoint
+from sempnbv_cli.models.stereo.checkpoint import save_checkpoint
 from sempnbv_cli.models.stereo.config import STEREO_CONFIGS, IGEVConfig
 from sempnbv_cli.models.stereo.igev import (
     Conv3d,
@@ -19,6 +19,7 @@ from sempnbv_cli.models.stereo.igev import (
 )
 from sempnbv_cli.models.stereo.inference import StereoPredictor, load_stereo_predictor
 from sempnbv_cli.models.stereo.padding import InputPadder
+from sempnbv_cli.models.weights import plain
 
 torch.set_num_threads(1)
 

@@ -10,7 +10,8 @@ from typer.testing import CliRunner
 
 from sempnbv_cli.cli.app import app
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.models.completion.checkpoint import load_checkpoint, plain, save_checkpoint
+from sempnbv_cli.models.completion.checkpoint import load_checkpoint, save_checkpoint
+from sempnbv_cli.models.weights import plain
 from sempnbv_cli.training.completion import build_model
 from sempnbv_cli.training.evaluate import (
     PAPER_TABLE_I,

@@ -5,8 +5,9 @@ import pytest
 import torch
 
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.models.completion.checkpoint import export_weights, load_checkpoint, plain, save_checkpoint
+from sempnbv_cli.models.completion.checkpoint import export_weights, load_checkpoint, save_checkpoint
 from sempnbv_cli.models.completion.inference import MAX_INPUT_POINTS, Completer
+from sempnbv_cli.models.weights import plain
 from sempnbv_cli.training.completion import build_model
 
 torch.set_num_threads(1)

@@ -17,7 +17,6 @@ prefixes (DataParallel); `extract_state_dict` accepts them, `{"model": ...}` and
 from __future__ import annotations
 
 import dataclasses
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -26,26 +25,11 @@ import torch
 from sempnbv_cli import __version__
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import atomic_path
-from sempnbv_cli.models.weights import mismatch_message, require_state_dict
+from sempnbv_cli.models.weights import mismatch_message, require_state_dict, torch_load
 
 FORMAT = "sempnbv.completion_checkpoint"
 FORMAT_VERSION = 1
 REQUIRED = ("model_name", "model_config", "model_state")
-
-
-def plain(obj: Any) -> Any:
-    """Dataclasses / tuples / numpy scalars → dicts, lists and Python scalars (weights_only-safe)."""
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        obj = dataclasses.asdict(obj)
-    if hasattr(obj, "model_dump"):
-        obj = obj.model_dump(mode="json")
-    if isinstance(obj, dict):
-        return {str(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [plain(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, torch.Tensor):
-        return obj.item()
-    return obj
 
 
 def model_config_from_plain(data: dict, source: str = "checkpoint"):
@@ -81,24 +65,6 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
     with atomic_path(path) as tmp:
         torch.save(data, tmp)
     return Path(path)
-
-
-def torch_load(path: str | Path, map_location: str | torch.device = "cpu") -> Any:
-    """`torch.load(path, weights_only=True)` with an InputError for a missing, corrupt or unsafe file."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: checkpoint not found")
-    try:
-        return torch.load(p, map_location=map_location, weights_only=True)
-    except pickle.UnpicklingError as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        if "weights only" in str(e).lower() or "weights_only" in str(e).lower():
-            raise InputError(f"{p}: checkpoint holds Python objects that weights_only loading refuses "
-                             f"({first}); only plain-data checkpoints are accepted") from None
-        raise InputError(f"{p}: not a readable checkpoint (corrupt or truncated?): {first}") from None
-    except Exception as e:  # torch.load of arbitrary bytes raises anything from IndexError to RuntimeError
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise InputError(f"{p}: not a readable checkpoint (corrupt or truncated?): {first}") from None
 
 
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:

@@ -14,8 +14,7 @@ stripped), which is taken to be the `paper` config unless `model=` says otherwis
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,27 +29,12 @@ from sempnbv_cli.models.completion.checkpoint import (
     extract_state_dict,
     load_weights,
     model_config_from_plain,
-    torch_load,
 )
+from sempnbv_cli.models.weights import torch_load
+from sempnbv_cli.workers import torch_threads
 
 #: Inputs larger than this are FPS-downsampled first (paper §III.B, the authors' node).
 MAX_INPUT_POINTS = 2000
-
-
-@contextlib.contextmanager
-def torch_threads(n: int | None) -> Iterator[None]:
-    """Run the block with `n` torch CPU threads (None: leave as is), then restore the previous count."""
-    if n is None:
-        yield
-        return
-    old = torch.get_num_threads()
-    if old != n:
-        torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        if torch.get_num_threads() != old:
-            torch.set_num_threads(old)
 
 
 class Completer:

@@ -270,7 +270,8 @@ def load_official_checkpoint(model: AdaPoinTr, checkpoint: str | Path | Mapping[
     :class:`~sempnbv_cli.errors.InputError` with a one-line message. Shapes fit only the ``paper`` config (or
     one with the checkpoint's sizes); run it with ``query_ranking_grad=False`` and ``fps_skip_near_origin=True``
     to reproduce upstream outputs."""
-    from sempnbv_cli.models.completion.checkpoint import extract_state_dict, load_weights, torch_load
+    from sempnbv_cli.models.completion.checkpoint import extract_state_dict, load_weights
+    from sempnbv_cli.models.weights import torch_load
 
     source = str(checkpoint) if isinstance(checkpoint, str | Path) else "checkpoint"
     data = torch_load(checkpoint) if isinstance(checkpoint, str | Path) else checkpoint

@@ -23,16 +23,15 @@ import torch
 from sempnbv_cli import __version__
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import atomic_path
-from sempnbv_cli.models.completion.checkpoint import plain, torch_load
 from sempnbv_cli.models.stereo.config import IGEVConfig
-from sempnbv_cli.models.weights import mismatch_message, require_state_dict
+from sempnbv_cli.models.weights import mismatch_message, require_state_dict, torch_load
 
 FORMAT = "sempnbv.stereo_checkpoint"
 FORMAT_VERSION = 1
 REQUIRED = ("model_name", "model_config", "model_state")
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "export_weights", "extract_state_dict", "load_checkpoint", "load_weights",
-           "model_config_from_plain", "plain", "save_checkpoint", "torch_load"]
+           "model_config_from_plain", "save_checkpoint"]
 
 
 def _tuples(v: Any) -> Any:

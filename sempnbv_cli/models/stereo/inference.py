@@ -14,10 +14,10 @@ import numpy as np
 import torch
 
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.models.completion.inference import torch_threads
 from sempnbv_cli.models.stereo.checkpoint import load_checkpoint, load_weights, model_config_from_plain
 from sempnbv_cli.models.stereo.igev import IGEVStereo, build_stereo_model, normalize
 from sempnbv_cli.models.stereo.padding import InputPadder
+from sempnbv_cli.workers import torch_threads
 
 #: Smallest image side the predictor accepts (one 32-px padding unit).
 MIN_SIDE_PX = 32
