@@ -17,8 +17,12 @@ STEREO_DATA ?= runs/quick_stereo
 STEREO_GENERIC ?= runs/quick_stereo_generic
 STEREO_RUNS ?= runs/stereo
 STEREO_MODEL ?= data/models/stereo_tiny.pt
+# `make reproduce-paper`: cpu (default: configs/quick.yaml, ≈ 2–2.5 h on 2 cores), ci (configs/ci.yaml, minutes) or
+# paper (configs/paper.yaml, for a GPU or a cluster); everything goes under REPRODUCE_OUT.
+SCALE ?= cpu
+REPRODUCE_OUT ?= runs/reproduce-$(SCALE)
 
-.PHONY: setup demo test test-all bench lint clean train-default train-default-stereo
+.PHONY: setup demo test test-all bench lint clean train-default train-default-stereo reproduce-paper
 
 setup: $(STAMP)
 
@@ -36,7 +40,7 @@ $(STAMP): pyproject.toml
 	fi
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	@$(BIN)/python -c "import torch" 2>/dev/null || $(BIN)/pip install -q "$(TORCH_SPEC)"
-	$(BIN)/pip install -q -e ".[dev,pyrender]"
+	$(BIN)/pip install -q -e ".[dev,pyrender,dask]"
 	@touch $(STAMP)
 
 # The main job: even-space (3, 8 and 20 images), WholeNBV and SemP-NBV with 8 images on the 12 test plants of
@@ -91,6 +95,11 @@ train-default-stereo: setup
 	$(BIN)/sempnbv eval-stereo --config configs/quick.yaml --data $(STEREO_DATA)/stereo.h5 \
 		--ckpt "tiny · generic only=$(STEREO_RUNS)/generic/best.pt" --ckpt "tiny · plants=$(STEREO_RUNS)/plants/best.pt" \
 		--ckpt "tiny · generic → plants=$(STEREO_MODEL)" --out $(dir $(STEREO_MODEL))stereo_tiny_eval
+
+# The paper's evidence end to end (tools/reproduce_paper.sh): datasets → completion and stereo training → Table I and
+# II → NBV episodes of every planner and ablation, GT and stereo depth → `sempnbv report`. Rerun to resume.
+reproduce-paper: setup
+	SCALE=$(SCALE) OUT=$(REPRODUCE_OUT) BIN=$(BIN) bash tools/reproduce_paper.sh
 
 lint: setup
 	$(BIN)/ruff check sempnbv_cli tests bench tools

@@ -20,7 +20,9 @@ dataset:
     partial_points: 256
     complete_points: 2048
   stereo:
-    pairs_per_scene: 1
+    # two pairs per scene, half of them held out: `make reproduce-paper SCALE=ci` evaluates Table II on them
+    pairs_per_scene: 2
+    test_fraction: 0.5
 completion_train:
   # seconds: one epoch of the tiny model on the CI dataset (2,048-point GT), validation on 8 pairs
   model: tiny

@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from sempnbv_cli import __version__
-from sempnbv_cli.cli import completion, datasets, nbv, plants, scenes, stereo, stereo_train
+from sempnbv_cli.cli import completion, datasets, nbv, plants, report, scenes, stereo, stereo_train
 
 app = typer.Typer(
     name="sempnbv",
@@ -49,7 +49,12 @@ app.command("export-completion")(completion.export_completion)
 app.command("train-stereo")(stereo_train.train_stereo)
 app.command("eval-stereo")(stereo_train.eval_stereo)
 app.command("export-stereo")(stereo_train.export_stereo)
+app.command("report")(report.report)
 
 
 def main() -> None:
     app()
+
+
+if __name__ == "__main__":  # `python -m sempnbv_cli.cli.app …`, e.g. under torchrun
+    main()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Annotated
 
@@ -68,7 +69,8 @@ def train_completion(
         help="Stop after this many epochs in this call (continue later with --resume).")] = None,
 ) -> None:
     """Train the AdaPoinTr completion model (PoinTr loss, AdamW, LR schedule, validation CD-l1, best.pt and
-    last.pt). Killed runs continue with --resume."""
+    last.pt). Killed runs continue with --resume. Under `torchrun --nproc_per_node N` the N processes share
+    each step's batch (--batch-size stays the global batch); rank 0 writes the run folder."""
     with user_errors(ctx):
         for c in classes or ():
             if c not in CLASSES:
@@ -77,10 +79,14 @@ def train_completion(
                  "threads": threads, "classes": tuple(classes) if classes else None}
         cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_, flags)
         from sempnbv_cli.training.completion import train_completion as run
+        from sempnbv_cli.training.distributed import launch_env
 
-        with progress_bar() as bar:
+        is_main = launch_env().is_main            # under torchrun only rank 0 reports
+        with progress_bar() if is_main else nullcontext() as bar:
             res = run(cfg, data, out, device=device, resume=resume, init_from=init_from, stop_after=stop_after,
-                      progress=_train_hook(bar))
+                      progress=_train_hook(bar) if is_main else None)
+        if not is_main:
+            return
         if res.best is not None and res.best_value is not None:
             out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at epoch {res.best_epoch})")
         out_console.print(f"last: {res.last} (epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps)")

@@ -25,6 +25,7 @@ from sempnbv_cli.datasets.build import build_dataset
 from sempnbv_cli.datasets.inspect import dataset_info, show_sample
 from sempnbv_cli.datasets.stereo_generic import build_stereo_generic
 from sempnbv_cli.errors import InputError
+from sempnbv_cli.executors import ExecutorSpec
 from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.scenes.generate import generate_scene
 from sempnbv_cli.scenes.spec import read_scene
@@ -48,6 +49,13 @@ def gen_dataset(
                  ] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of both the scenes and the dataset.")] = None,
     workers: Annotated[int, typer.Option(help="Parallel processes (one scene each); default: all cores.")] = 0,
+    executor: Annotated[str, typer.Option(
+        help="Where the units (scenes, shards) run: local (processes of this machine) or dask (a Dask cluster: "
+             "--address, or a local one of --workers processes); the files are identical.")] = "local",
+    address: Annotated[str | None, typer.Option(
+        help="Dask scheduler tcp://HOST:PORT for --executor dask; its workers must see --out and --cache at the "
+             "same paths.")] = None,
+    retries: Annotated[int, typer.Option(help="Re-runs of a failed unit before the stage reports it.")] = 2,
     cache: CacheOpt = None,
     no_cache: NoCacheOpt = False,
 ) -> None:
@@ -56,10 +64,11 @@ def gen_dataset(
     with user_errors(ctx):
         if kind not in ("plant", "stereo-generic"):
             raise InputError(f"--kind {kind!r}: expected plant or stereo-generic")
+        spec = ExecutorSpec(executor, address, workers if workers > 0 else (os.cpu_count() or 1), retries)
         if kind == "stereo-generic":
             if only or scenes is not None:
                 raise InputError("--only and --scenes apply to --kind plant only")
-            _gen_stereo_generic(out, config, set_, n, seed, workers)
+            _gen_stereo_generic(out, config, set_, n, seed, spec)
             return
         kinds = tuple(only) if only else None
         for k in kinds or ():
@@ -77,33 +86,31 @@ def gen_dataset(
         record = RunRecord(out, "dataset", {"scenes": scfg, "dataset": dcfg}, dcfg.seed)
         for p in sorted(Path(scenes).glob("*.json")) if scenes is not None else []:
             record.add_input(p)
-        n_workers = workers if workers > 0 else (os.cpu_count() or 1)
         with progress_bar() as bar:
-            task = bar.add_task(f"scenes ({n_workers} workers)", total=len(specs))
-            paths = build_dataset(dcfg, specs, out, n_workers, cache_dir(cache, no_cache),
-                                  lambda _sid: bar.advance(task))
+            task = bar.add_task(f"scenes ({spec.label()})", total=len(specs))
+            paths = build_dataset(dcfg, specs, out, spec.workers, cache_dir(cache, no_cache),
+                                  lambda _sid: bar.advance(task), executor=spec)
         for p in paths.values():
             record.add_output(p)
         summary = {k: dataset_info(p)["splits"] for k, p in paths.items()}
         record.finish(n_scenes=len(specs), splits={k: {s: v["count"] for s, v in sp.items()}
-                                                     for k, sp in summary.items()})
+                                                     for k, sp in summary.items()}, executor=spec.describe())
         for kind, p in paths.items():
             counts = ", ".join(f"{s} {v['count']}" for s, v in summary[kind].items())
             out_console.print(f"{kind}: {p} ({counts})")
 
 
 def _gen_stereo_generic(out: Path, config: Path | None, sets: list[str] | None, n: int | None, seed: int | None,
-                        workers: int) -> None:
+                        spec: ExecutorSpec) -> None:
     """The generic procedural stereo set into out/stereo_generic.h5 (+ stereo_generic.manifest.json)."""
     recipe = load_stage_config(StereoGenericRecipe, "stereo_generic", config, sets, {"pairs": n, "seed": seed})
     record = RunRecord(out, "stereo_generic", recipe, recipe.seed, name="stereo_generic")
-    n_workers = workers if workers > 0 else (os.cpu_count() or 1)
     with progress_bar() as bar:
-        task = bar.add_task(f"stereo-generic pairs ({n_workers} workers)", total=recipe.pairs)
-        path = build_stereo_generic(recipe, out, n_workers, lambda k: bar.advance(task, k))
+        task = bar.add_task(f"stereo-generic pairs ({spec.label()})", total=recipe.pairs)
+        path = build_stereo_generic(recipe, out, spec.workers, lambda k: bar.advance(task, k), executor=spec)
     record.add_output(path)
     splits = dataset_info(path)["splits"]
-    record.finish(splits={s: v["count"] for s, v in splits.items()})
+    record.finish(splits={s: v["count"] for s, v in splits.items()}, executor=spec.describe())
     counts = ", ".join(f"{s} {v['count']}" for s, v in splits.items())
     out_console.print(f"stereo-generic: {path} ({counts})")
 

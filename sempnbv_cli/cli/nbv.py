@@ -67,6 +67,14 @@ def run_nbv(
     device: Annotated[str | None, typer.Option(help="Torch device for the completion model (config: device).")] = None,
     threads: Annotated[int | None, typer.Option(help="Torch / ray-casting threads per worker (config: threads).")
                        ] = None,
+    executor: Annotated[str | None, typer.Option(
+        help="Where the episodes run: local (processes of this machine) or dask (a Dask cluster: --address, or "
+             "a local one of --workers processes); results are identical (config: executor).")] = None,
+    address: Annotated[str | None, typer.Option(
+        help="Dask scheduler tcp://HOST:PORT for --executor dask; its workers must see --out, --cache and the "
+             "checkpoints at the same paths (config: address).")] = None,
+    retries: Annotated[int | None, typer.Option(
+        help="Re-runs of a failed unit before the run reports it (config: retries, 2).")] = None,
     cache: CacheOpt = None,
     no_cache: NoCacheOpt = False,
 ) -> None:
@@ -82,7 +90,8 @@ def run_nbv(
                                  "ckpt": None if ckpt is None else str(ckpt), "workers": workers,
                                  "plants": None if not plants else [str(p) for p in plants],
                                  "species": _split(species), "device": device, "threads": threads,
-                                 "depth_source": depth,
+                                 "depth_source": depth, "executor": executor, "address": address,
+                                 "retries": retries,
                                  "stereo_ckpt": None if stereo_ckpt is None else str(stereo_ckpt)}
         cfg = load_stage_config(NBVConfig, SECTION, config, set_, flags)
         from sempnbv_cli.episodes.runner import run_nbv as run

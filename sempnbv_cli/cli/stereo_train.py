@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Annotated
 
@@ -65,18 +66,24 @@ def train_stereo(
         help="Stop after this many steps in this call (continue later with --resume).")] = None,
 ) -> None:
     """Train the stereo network (sequence loss, AdamW, OneCycle, crops and photometric jitter, validation EPE,
-    best.pt and last.pt). Killed runs continue with --resume; fine-tune with --init-from."""
+    best.pt and last.pt). Killed runs continue with --resume; fine-tune with --init-from. Under
+    `torchrun --nproc_per_node N` the N processes share each step's batch (--batch-size stays the global
+    batch); rank 0 writes the run folder."""
     with user_errors(ctx):
         if model is not None and model not in ("tiny", "paper"):
             raise InputError(f"--model {model!r}: expected tiny or paper")
         flags = {"model": model, "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed,
                  "threads": threads}
         cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, flags)
+        from sempnbv_cli.training.distributed import launch_env
         from sempnbv_cli.training.stereo import train_stereo as run
 
-        with progress_bar() as bar:
+        is_main = launch_env().is_main            # under torchrun only rank 0 reports
+        with progress_bar() if is_main else nullcontext() as bar:
             res = run(cfg, data, out, device=device, resume=resume, init_from=init_from, stop_after=stop_after,
-                      progress=_train_hook(bar))
+                      progress=_train_hook(bar) if is_main else None)
+        if not is_main:
+            return
         if res.best is not None and res.best_value is not None:
             out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at step {res.best_step})")
         out_console.print(f"last: {res.last} (step {res.steps}/{cfg.steps})")

@@ -80,5 +80,10 @@ class NBVConfig(_Strict):
     device: str = Field("cpu")
     threads: int = Field(1, ge=1, le=64, description="torch threads per worker")
     workers: int = Field(0, ge=0, le=256, description="parallel episodes (0 = all cores)")
+    executor: Literal["local", "dask"] = Field(
+        "local", description="where the episodes run: local processes, or a Dask cluster (results are identical)")
+    address: str | None = Field(None, description="Dask scheduler tcp://HOST:PORT for executor dask (default: a "
+                                "local cluster of `workers` processes); its workers must see the run folder")
+    retries: int = Field(2, ge=0, le=10, description="re-runs of a failed unit before the run reports it")
     options: PlannerOptions = PlannerOptions()
     arm: ArmConfig = ArmConfig()

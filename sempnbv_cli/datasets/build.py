@@ -10,8 +10,6 @@ import hashlib
 import json
 import zlib
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +19,8 @@ from sempnbv_cli.datasets.completion import make_pairs
 from sempnbv_cli.datasets.splits import model_splits, split_for
 from sempnbv_cli.datasets.stereo import stereo_sample
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.io.atomic import atomic_path, write_json
+from sempnbv_cli.executors import ExecutorSpec, Unit, run_units
+from sempnbv_cli.io.atomic import atomic_path, write_json, write_text
 from sempnbv_cli.io.hdf5 import COMPLETION, STEREO, H5Writer
 from sempnbv_cli.plants.library import PlantCache
 from sempnbv_cli.render.raycast import RaycastRenderer
@@ -30,7 +29,6 @@ from sempnbv_cli.scenes.spec import SceneSpec
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics, intrinsics_preset
 from sempnbv_cli.sensors.samplers import sample_dataset_views
 from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
-from sempnbv_cli.workers import single_threaded_workers
 
 
 def camera(cfg: DatasetConfig) -> CameraIntrinsics:
@@ -134,11 +132,14 @@ def _build_shard_files(spec_json: dict, cfg_json: dict, shard_dir: str, cache_di
 
 
 def build_dataset(cfg: DatasetConfig, scenes: list[SceneSpec], out_dir: str | Path, workers: int = 1,
-                  cache_dir: str | Path | None = None, progress: Callable[[str], None] | None = None
-                  ) -> dict[str, Path]:
+                  cache_dir: str | Path | None = None, progress: Callable[[str], None] | None = None,
+                  executor: ExecutorSpec | None = None) -> dict[str, Path]:
     """Build (or resume) the dataset of `scenes` into `out_dir`: shards/, completion.h5, stereo.h5.
 
-    Returns {kind: path}. Shards made with another config make this refuse, naming the folder."""
+    One unit per scene writes that scene's shards; `executor` says where the units run (default: a local pool
+    of `workers` processes). Returns {kind: path}. Shards made with another config make this refuse, naming
+    the folder; scenes that still fail after their retries raise UnitsFailed naming them, after the other
+    scenes' shards are written."""
     out = Path(out_dir)
     shard_dir = out / "shards"
     shard_dir.mkdir(parents=True, exist_ok=True)
@@ -147,28 +148,20 @@ def build_dataset(cfg: DatasetConfig, scenes: list[SceneSpec], out_dir: str | Pa
     if stamp.is_file() and stamp.read_text().strip() != sha:
         raise InputError(f"{shard_dir}: shards were built with a different config or scenes; "
                          "use another --out or delete that folder")
-    stamp.write_text(sha + "\n")
+    write_text(stamp, sha + "\n")
     todo = [s for s in scenes if not all(shard_path(shard_dir, s, k).is_file() for k in cfg.kinds)]
     for s in scenes:
         if s not in todo and progress is not None:
             progress(s.id)
+    spec = executor or ExecutorSpec("local", workers=max(1, workers))
     cfg_json = cfg.model_dump(mode="json")
-    cache = None if cache_dir is None else str(cache_dir)
-    if workers <= 1 or len(todo) <= 1:
-        for s in todo:
-            _build_shard_files(s.to_json(), cfg_json, str(shard_dir), cache, 0)
-            if progress is not None:
-                progress(s.id)
-    else:
-        # one BLAS/Embree thread per worker: processes, not threads, share the cores
-        with single_threaded_workers(), ProcessPoolExecutor(max_workers=workers,
-                                                            mp_context=get_context("spawn")) as pool:
-            futures = [pool.submit(_build_shard_files, s.to_json(), cfg_json, str(shard_dir), cache, 1)
-                       for s in todo]
-            for fut in as_completed(futures):
-                sid = fut.result()
-                if progress is not None:
-                    progress(sid)
+    cache = None if cache_dir is None else str(Path(cache_dir).absolute())
+    # in this process the renderer may use every core; a worker gets one thread (processes share the cores)
+    nthreads = 0 if spec.in_process(len(todo)) else 1
+    # absolute paths: a worker may run on another machine, in another working directory
+    units = [Unit(f"scene {s.id}", _build_shard_files,
+                  (s.to_json(), cfg_json, str(shard_dir.absolute()), cache, nthreads)) for s in todo]
+    run_units(units, spec, None if progress is None else lambda _u, sid: progress(sid))
     return merge_shards(cfg, scenes, out, sha)
 
 

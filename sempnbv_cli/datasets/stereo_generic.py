@@ -25,22 +25,20 @@ import json
 import math
 import shutil
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 from sempnbv_cli.config.stereo_generic import StereoGenericRecipe
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.io.atomic import atomic_path
+from sempnbv_cli.executors import ExecutorSpec, Unit, run_units
+from sempnbv_cli.io.atomic import atomic_path, write_text
 from sempnbv_cli.io.hdf5 import STEREO, H5Writer, open_dataset
 from sempnbv_cli.render.shading import add_sensor_noise
 from sempnbv_cli.render.texture import fractal_noise
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics, intrinsics_preset
 from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
-from sempnbv_cli.workers import single_threaded_workers
 
 #: Foreground shape kinds and their probabilities.
 SHAPE_KINDS = ("rect", "ellipse", "box", "sphere")
@@ -450,11 +448,14 @@ def _built_with(path: Path) -> str | None:
 
 
 def build_stereo_generic(recipe: StereoGenericRecipe, out_dir: str | Path, workers: int = 1,
-                         progress: Callable[[int], None] | None = None) -> Path:
+                         progress: Callable[[int], None] | None = None, executor: ExecutorSpec | None = None
+                         ) -> Path:
     """Build (or resume) the generic set into out_dir/stereo_generic.h5 via resumable shards in
-    out_dir/stereo_generic_shards/, removed once the file is complete. `progress(n)` is called with the number
-    of pairs each finished shard holds. A finished file of the same recipe is kept as it is; a file or shards
-    of another recipe make this refuse, naming them."""
+    out_dir/stereo_generic_shards/, removed once the file is complete. One unit per shard; `executor` says where
+    the units run (default: a local pool of `workers` processes). `progress(n)` is called with the number of
+    pairs each finished shard holds. A finished file of the same recipe is kept as it is; a file or shards of
+    another recipe make this refuse, naming them; shards that still fail after their retries raise UnitsFailed
+    naming them, after the other shards are written."""
     out = Path(out_dir)
     path = out / FILE_NAME
     sha = config_sha256(recipe)
@@ -471,25 +472,21 @@ def build_stereo_generic(recipe: StereoGenericRecipe, out_dir: str | Path, worke
     if stamp.is_file() and stamp.read_text().strip() != sha:
         raise InputError(f"{shard_dir}: shards were built with a different stereo_generic config; "
                          "use another --out or delete that folder")
-    stamp.write_text(sha + "\n")
+    write_text(stamp, sha + "\n")
     n_shards = -(-recipe.pairs // recipe.shard_pairs)
     todo = [s for s in range(n_shards) if not _shard_path(shard_dir, s).is_file()]
     for s in range(n_shards):
         if s not in todo and progress is not None:
             progress(len(_shard_range(recipe, s)))
     recipe_json = recipe.model_dump(mode="json")
-    if workers <= 1 or len(todo) <= 1:
-        for s in todo:
-            n = _build_shard(recipe_json, str(shard_dir), s)
-            if progress is not None:
-                progress(n)
-    else:
-        with single_threaded_workers(), ProcessPoolExecutor(max_workers=workers,
-                                                            mp_context=get_context("spawn")) as pool:
-            for fut in as_completed([pool.submit(_build_shard, recipe_json, str(shard_dir), s) for s in todo]):
-                n = fut.result()
-                if progress is not None:
-                    progress(n)
+    # absolute paths: a worker may run on another machine, in another working directory
+    units = []
+    for s in todo:
+        pairs = _shard_range(recipe, s)
+        units.append(Unit(f"shard {s} (pairs {pairs.start}–{pairs.stop - 1})", _build_shard,
+                          (recipe_json, str(shard_dir.absolute()), s)))
+    run_units(units, executor or ExecutorSpec("local", workers=max(1, workers)),
+              None if progress is None else lambda _u, n: progress(n))
     _merge(recipe, shard_dir, n_shards, path, sha)
     shutil.rmtree(shard_dir)            # the file holds every pair now; the shards only served resuming
     return path

@@ -1,22 +1,23 @@
 """`sempnbv run-nbv`: every plant × planner × seed episode, in parallel, resumable per episode.
 
-Work is split into units that a process pool runs: the first unit of a (plant, seed) builds its scene, renders
-the candidate views once (ground-truth visibility and the greedy bound, cached in `visibility/`) and runs the
-ground-truth planners (the oracle) on those very renders; the other episodes of that (plant, seed) follow as
-one unit each. Each episode writes its PLY, then its JSON record, atomically; a re-run skips episodes whose
-record exists, so a killed run resumes. The CSVs are rebuilt from the records in plant, planner, seed order,
-so they do not depend on the number of workers or on interruptions.
+Work is split into units that a process pool or a Dask cluster runs (`sempnbv_cli.executors`): the first
+unit of a (plant, seed) builds its scene, renders the candidate views once (ground-truth visibility and the
+greedy bound, cached in `visibility/`) and runs the ground-truth planners (the oracle) on those very renders;
+the other episodes of that (plant, seed) follow as one unit each. Each episode writes its PLY, then its JSON
+record, atomically; a re-run skips episodes whose record exists, so a killed run resumes. The CSVs are rebuilt
+from the records in plant, planner, seed order, so they do not depend on the number of workers, the executor
+or interruptions. A unit that fails is retried; one that still fails is named in the run's error once the
+others have finished.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -41,18 +42,20 @@ from sempnbv_cli.episodes.visibility import (
     save_visibility,
 )
 from sempnbv_cli.errors import InputError
+from sempnbv_cli.executors import ExecutorSpec, Unit, run_units
+from sempnbv_cli.io.atomic import write_text
 from sempnbv_cli.io.manifest import RunRecord, sha256_file
 from sempnbv_cli.io.ply import write_points_ply
 from sempnbv_cli.planners import PlannerSpec, make_planner, parse_planner_list
 from sempnbv_cli.plants.library import PlantCache
 from sempnbv_cli.robot.arm import ArmModel
 from sempnbv_cli.robot.timing import SystemTimeModel
-from sempnbv_cli.workers import single_threaded_workers
 
 #: The shipped completion model (repository `data/models/`), used when nbv.ckpt is not set.
 DEFAULT_CKPT = Path(sempnbv_cli.__file__).resolve().parent.parent / "data" / "models" / "completion_tiny.pt"
 #: Config fields that do not change an episode's result (so a run folder may be extended with them).
-NON_RESULT_FIELDS = ("planners", "seeds", "seed", "species", "workers", "threads", "device", "ckpt")
+NON_RESULT_FIELDS = ("planners", "seeds", "seed", "species", "workers", "threads", "device", "ckpt", "executor",
+                     "address", "retries")
 #: Episode-order columns of episodes.csv before the summary values.
 BOUND_COLUMNS = ("plant", "species", "seed", "k")
 
@@ -139,8 +142,7 @@ def _check_stamp(out: Path, stamp: str) -> None:
     if path.is_file() and path.read_text().strip() != stamp:
         raise InputError(f"{out}: its episodes were run with a different nbv config (views, camera, scene, "
                          "metrics, options …); use another --out or delete that folder")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(stamp + "\n")
+    write_text(path, stamp + "\n")
 
 
 def _finished(out: Path, key: EpisodeKey, ckpt_sha: str | None) -> bool:
@@ -157,10 +159,16 @@ def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[Planner
           cache_dir: str | None, ckpt: str | None, ckpt_sha: str | None, k_max: int, timing: SystemTimeModel,
           on_done: Callable[[str], None] | None = None) -> list[str]:
     """Worker entry point (picklable): build the (plant, seed) scene, load or compute its visibility, run the
-    given episodes, write their files. Returns the names of the episodes run (and, in-process, reports each one
-    to `on_done` as soon as its files are written)."""
+    given episodes, write their files. Returns the names of the unit's episodes (and, in-process, reports each
+    one to `on_done` as soon as its files are written). Episodes whose record exists were written by an earlier
+    attempt of this unit (the run only gives a unit unfinished episodes): a retry does not run them again."""
     cfg = NBVConfig.model_validate(cfg_json)
     out_dir = Path(out)
+    done = [EpisodeKey(target, p, seed).name for p in planners
+            if read_episode_json(episode_json_path(out_dir, target.plant_id, p.label, seed)) is not None]
+    planners = [p for p in planners if EpisodeKey(target, p, seed).name not in done]
+    if not planners:
+        return done
     geom = build_target_geometry(target, seed, PlantCache(cache_dir), cfg.radius_m)
     camera = TargetCamera(geom.parts, geom.instance, episode_intrinsics(cfg), cfg.depth_trunc_m, cfg.threads,
                           disparity_fn=make_disparity_fn(cfg), noise_seed=seed)
@@ -182,7 +190,6 @@ def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[Planner
         from sempnbv_cli.models.completion.inference import Completer
 
         completer = Completer.from_checkpoint(ckpt, cfg.device, cfg.threads)
-    done = []
     for p in planners:
         res = run_episode(cfg, target, geom, p.spec, seed, vis, camera, completer if p.needs_completer else None,
                           gt=gt, arm=arm, timing=timing)
@@ -203,7 +210,11 @@ def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[Planner
 def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_dir: str | Path | None = None,
             progress: Progress | None = None, record: RunRecord | None = None) -> NBVRun:
     """Run (or resume) every episode of `cfg` into `out`; write steps.csv, episodes.csv, bounds.csv and the
-    manifest. workers: parallel processes (None: nbv.workers; 0: all cores; 1: in this process)."""
+    manifest. workers: parallel processes (None: nbv.workers; 0: all cores; 1: in this process), or the size of
+    the local Dask cluster with nbv.executor dask and no nbv.address. Episodes that still fail after nbv.retries
+    re-runs raise UnitsFailed naming them, after the others have finished (their files are kept)."""
+    n_workers = (cfg.workers if workers is None else workers) or (os.cpu_count() or 1)
+    executor = ExecutorSpec(cfg.executor, cfg.address, n_workers, cfg.retries)
     check_depth_source(cfg)
     episode_intrinsics(cfg)
     planners = resolve_planners(cfg)
@@ -233,10 +244,13 @@ def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_d
                 progress("skipped", key.name)
         else:
             todo.setdefault((targets.index(key.target), key.seed), []).append(key.planner)
-    n_workers = (cfg.workers if workers is None else workers) or (os.cpu_count() or 1)
-    common = (str(out_dir), None if cache_dir is None else str(cache_dir), None if ckpt is None else str(ckpt),
-              ckpt_sha, k_max, SystemTimeModel.fit_to_paper(cfg.arm))  # the fit depends on cfg.arm only
-    cfg_json = cfg.model_dump(mode="json")
+    # absolute paths: a worker may run on another machine, in another working directory
+    common = (str(out_dir.absolute()), None if cache_dir is None else str(Path(cache_dir).absolute()),
+              None if ckpt is None else str(ckpt.absolute()), ckpt_sha, k_max,
+              SystemTimeModel.fit_to_paper(cfg.arm))  # the fit depends on cfg.arm only
+    worker_cfg = cfg if cfg.stereo_ckpt is None else cfg.model_copy(
+        update={"stereo_ckpt": str(Path(cfg.stereo_ckpt).absolute())})
+    cfg_json = worker_cfg.model_dump(mode="json")
 
     def finished(names: list[str]) -> None:
         for name in names:
@@ -244,54 +258,47 @@ def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_d
             if progress is not None:
                 progress("done", name)
 
-    if n_workers <= 1 or sum(len(v) for v in todo.values()) <= 1:
-        for (ti, seed), plist in todo.items():
-            _unit(cfg_json, targets[ti], seed, plist, *common, on_done=lambda name: finished([name]))
+    if executor.in_process(sum(len(v) for v in todo.values())):
+        # one unit per (plant, seed), each episode reported as soon as its files are written
+        units = [_episodes_unit(cfg_json, targets[ti], seed, plist, common, on_done=lambda name: finished([name]))
+                 for (ti, seed), plist in todo.items()]
+        report = run_units(units, executor)
     else:
-        with single_threaded_workers():
-            _run_pool(cfg_json, targets, todo, common, n_workers, out_dir, finished)
+        units = _pool_units(cfg_json, targets, todo, common, out_dir)
+        report = run_units(units, executor, lambda _u, names: finished(names))
     _write_tables(run, keys, targets, seeds)
     for p in (run.steps_csv, run.episodes_csv, run.bounds_csv):
         record.add_output(p)
     record.finish(episodes=len(keys), computed=len(run.computed), skipped=len(run.skipped),
                   planners=[p.label for p in planners], plants=[t.plant_id for t in targets], seeds=seeds,
-                  checkpoint=None if ckpt is None else str(ckpt), system_time="modelled")
+                  checkpoint=None if ckpt is None else str(ckpt), system_time="modelled",
+                  executor=executor.describe(), retried_units={k: list(v) for k, v in report.retried.items()})
     return run
 
 
-def _run_pool(cfg_json: dict, targets: list[TargetPlant], todo: dict[tuple[int, int], list[PlannerInfo]],
-              common: tuple, n_workers: int, out_dir: Path, finished: Callable[[list[str]], None]) -> None:
-    """Schedule the units: a (plant, seed) without a visibility cache first runs one unit (visibility + its
-    ground-truth planners); its other episodes are submitted when that finishes."""
-    with ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn")) as pool:
-        pending: dict[Future, tuple[int, int, list[PlannerInfo]]] = {}
+def _episodes_unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[PlannerInfo], common: tuple,
+                   then: tuple[Unit, ...] = (), on_done: Callable[[str], None] | None = None) -> Unit:
+    """The unit running `planners` on (target, seed), named after its episode (or its plant, seed, planners)."""
+    name = (EpisodeKey(target, planners[0], seed).name if len(planners) == 1
+            else f"{target.plant_id} / seed {seed} ({', '.join(p.label for p in planners)})")
+    fn = _unit if on_done is None else functools.partial(_unit, on_done=on_done)
+    return Unit(name, fn, (cfg_json, target, seed, planners, *common), then)
 
-        def submit(ti: int, seed: int, plist: list[PlannerInfo]) -> None:
-            fut = pool.submit(_unit, cfg_json, targets[ti], seed, plist, *common)
-            pending[fut] = (ti, seed, [])
 
-        for (ti, seed), plist in todo.items():
-            cached = load_visibility(visibility_path(out_dir, targets[ti].plant_id, seed)) is not None
-            if cached:
-                for p in plist:
-                    submit(ti, seed, [p])
-                continue
-            first = [p for p in plist if p.needs_ground_truth] or plist[:1]
-            rest = [p for p in plist if p not in first]
-            fut = pool.submit(_unit, cfg_json, targets[ti], seed, first, *common)
-            pending[fut] = (ti, seed, rest)
-        try:
-            while pending:
-                done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-                for fut in done:
-                    ti, seed, rest = pending.pop(fut)
-                    finished(fut.result())
-                    for p in rest:
-                        submit(ti, seed, [p])
-        except BaseException:
-            for fut in pending:
-                fut.cancel()
-            raise
+def _pool_units(cfg_json: dict, targets: list[TargetPlant], todo: dict[tuple[int, int], list[PlannerInfo]],
+                common: tuple, out_dir: Path) -> list[Unit]:
+    """The units of a parallel run, one episode each where possible: a (plant, seed) without a visibility cache
+    first runs one unit (visibility + its ground-truth planners); its other episodes follow once it finished."""
+    units = []
+    for (ti, seed), plist in todo.items():
+        t = targets[ti]
+        if load_visibility(visibility_path(out_dir, t.plant_id, seed)) is not None:
+            units += [_episodes_unit(cfg_json, t, seed, [p], common) for p in plist]
+            continue
+        first = [p for p in plist if p.needs_ground_truth] or plist[:1]
+        then = tuple(_episodes_unit(cfg_json, t, seed, [p], common) for p in plist if p not in first)
+        units.append(_episodes_unit(cfg_json, t, seed, first, common, then))
+    return units
 
 
 def _write_tables(run: NBVRun, keys: list[EpisodeKey], targets: list[TargetPlant], seeds: list[int]) -> None:

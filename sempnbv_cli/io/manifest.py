@@ -3,8 +3,11 @@ seed, package version, start/end time) next to its outputs."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import os
 import platform
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -33,6 +36,38 @@ def _plain(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [_plain(v) for v in obj]
     return obj
+
+
+@functools.cache
+def source_commit() -> str | None:
+    """The git commit of the package's source tree (`+dirty` when tracked files differ from it), or None when
+    it is not a git checkout (an installed wheel) or git is missing."""
+    src = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "-C", str(src), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(src), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head + ("+dirty" if dirty else "") if head else None
+
+
+def machine() -> dict[str, Any]:
+    """What ran the stage: platform, CPU model and count, memory (GiB), and a CUDA device if torch sees one."""
+    info: dict[str, Any] = {"platform": platform.platform(), "cpus": os.cpu_count()}
+    try:
+        with open("/proc/cpuinfo") as f:
+            info["cpu"] = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), None)
+        with open("/proc/meminfo") as f:
+            kb = next((int(ln.split()[1]) for ln in f if ln.startswith("MemTotal")), None)
+        info["memory_gib"] = round(kb / 2**20, 1) if kb else None
+    except OSError:
+        pass
+    torch = sys.modules.get("torch")   # only when the stage imported it: the manifest never imports torch itself
+    if torch is not None and torch.cuda.is_available():
+        info["cuda_device"] = torch.cuda.get_device_name(0)
+    return info
 
 
 class RunRecord:
@@ -72,6 +107,8 @@ class RunRecord:
             "version": __version__,
             "python": sys.version.split()[0],
             "platform": platform.platform(),
+            "commit": source_commit(),
+            "machine": machine(),
             "command": sys.argv,
             "seed": self.seed,
             "started": self.started,

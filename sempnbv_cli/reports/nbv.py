@@ -381,27 +381,33 @@ def _fig8(d: _Data, out: Path, figures: list[Path]) -> str | None:
     species = sorted({e["species"] for p in planners for e in d.final[p].values()},
                      key=lambda sp: list(SPECIES).index(sp) if sp in SPECIES else len(SPECIES))
 
-    def per_species(p: str, sp: str) -> float:
-        pairs = [k for k, e in d.final[p].items() if e["species"] == sp]
+    def episode_values(p: str, sp: str | None) -> np.ndarray:
+        """Per (plant, seed) of species `sp` (None: all): improvement over even-8 (%) or GT coverage (%)."""
+        pairs = [k for k, e in d.final[p].items() if sp is None or e["species"] == sp]
         if base is None:
-            return 100.0 * float(np.nanmean(d.values(p, f"coverage_{s}", pairs))) if pairs else math.nan
+            return 100.0 * d.values(p, f"coverage_{s}", pairs)
         pairs = [k for k in pairs if k in d.final[base]]
-        if not pairs:
-            return math.nan
-        return float(np.nanmean(improvement_pct(d.values(p, f"observed_{s}", pairs),
-                                                d.values(base, f"observed_{s}", pairs))))
+        return improvement_pct(d.values(p, f"observed_{s}", pairs), d.values(base, f"observed_{s}", pairs))
 
-    fig, axes = _figure(1, 1, (max(6.0, 0.9 * len(species) + 2), 4.0))
+    def per_species(p: str, sp: str) -> float:
+        vals = episode_values(p, sp)
+        return float(np.nanmean(vals)) if len(vals) else math.nan
+
+    fig, axes = _figure(1, 1, (max(6.0, 0.9 * len(species) + 3), 4.0))
     ax = axes[0][0]
     width = 0.8 / max(1, len(organs))
-    x = np.arange(len(species))
+    x = np.arange(len(species) + 1)
     for i, p in enumerate(organs):
-        ax.bar(x + (i - (len(organs) - 1) / 2) * width, [per_species(p, sp) for sp in species], width, label=p)
+        stats = [mean_ci(episode_values(p, sp)) for sp in [*species, None]]
+        err = [st.half_width if math.isfinite(st.half_width) else 0.0 for st in stats]
+        ax.bar(x + (i - (len(organs) - 1) / 2) * width, [st.mean for st in stats], width, yerr=err, capsize=2,
+               label=p)
     for j, p in enumerate(p for p in ("whole", "semp") if p in d.final):
         vals = [per_species(p, sp) for sp in species]
         ax.axhline(float(np.nanmean(vals)), ls="--", color=f"C{len(organs) + j}", label=f"{p} (mean)")
-    ax.set_xticks(x, [_abbr(sp) for sp in species])
+    ax.set_xticks(x, [_abbr(sp) for sp in species] + ["all"])
     ax.set_ylabel(f"observed {s}: improvement over even-space-8 (%)" if base else f"GT coverage {s} (%)")
+    ax.set_xlabel("species (error bars: 95 % CI over plants × seeds, where there are two or more)")
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=7)
     figures.append(_save(fig, out / "fig8_organs.png"))
@@ -485,6 +491,58 @@ def _oracle(d: _Data, out: Path, figures: list[Path]) -> str | None:
             "(reference/nbv-planners.md §10). Means over plants × seeds." + table)
 
 
+#: Planning-time components of steps.csv (seconds per view); they add up to plan_s.
+PLAN_PARTS = (("completion_s", "completion (AdaPoinTr)"), ("candidates_s", "view candidates (PCA)"),
+              ("hpr_s", "HPR + radius search"), ("other_s", "other (ranking, IK checks)"))
+
+
+def _planning_time(d: _Data, out: Path, figures: list[Path]) -> str | None:
+    """Per planner that plans: mean and median per planned view of each planning component, and a stacked bar
+    figure of the means. Views after the first (the top-down view is not planned)."""
+    per: dict[str, dict[str, list[float]]] = {}
+    for s in d.t.steps:
+        if s.get("step", 0) < 1 or not math.isfinite(s.get("plan_s", math.nan)):
+            continue
+        per.setdefault(s["planner"], {}).setdefault("plan_s", []).append(s["plan_s"])
+        for key, _ in PLAN_PARTS:
+            v = s.get(key, math.nan)
+            per[s["planner"]].setdefault(key, []).append(v if isinstance(v, float) else math.nan)
+    planners = [p for p in d.planners if p in per and float(np.nanmedian(per[p]["plan_s"])) > 0.01]
+    if not planners:
+        return None
+    fig, axes = _figure(1, 1, (7.5, 0.45 * len(planners) + 1.6))
+    ax = axes[0][0]
+    y = np.arange(len(planners))
+    left = np.zeros(len(planners))
+    for key, label in PLAN_PARTS:
+        vals = np.array([float(np.nanmean(per[p][key])) if np.isfinite(per[p][key]).any() else 0.0
+                         for p in planners])
+        ax.barh(y, vals, left=left, label=label)
+        left += vals
+    totals = [mean_ci(per[p]["plan_s"]) for p in planners]
+    ax.errorbar([t.mean for t in totals], y, xerr=[t.half_width if math.isfinite(t.half_width) else 0.0
+                                                   for t in totals], fmt="none", ecolor="k", capsize=3,
+                label="total: 95 % CI")
+    ax.set_yticks(y, planners)
+    ax.invert_yaxis()
+    ax.set_xlabel("planning time per view, mean (s)")
+    ax.grid(alpha=0.3, axis="x")
+    ax.legend(fontsize=7, loc="lower right")
+    figures.append(_save(fig, out / "planning_time.png"))
+    header = ["planner", "planned views", "plan s (median)", "plan s (mean ± 95 % CI)"] + \
+             [f"{label} s (mean)" for _, label in PLAN_PARTS]
+    rows = []
+    for p in planners:
+        vals = per[p]
+        rows.append([p, str(len(vals["plan_s"])), _fmt(float(np.nanmedian(vals["plan_s"])), 2),
+                     _ci(vals["plan_s"], 1.0, 2)] + [_fmt(float(np.nanmean(vals[k])), 3)
+                                                     if np.isfinite(vals[k]).any() else "–" for k, _ in PLAN_PARTS])
+    return ("## Planning time per view (measured)\n\n![planning time](planning_time.png)\n\nWall-clock seconds per "
+            "planned view (views 2 …, one CPU thread per episode), split into the planner's stages. The paper: "
+            "WholeNBV takes 0.5–4 s from the AdaPoinTr prediction to the sorted view candidates (§V.C), on its "
+            "GPU workstation.\n\n" + _table(header, rows))
+
+
 def _system_time(d: _Data) -> str | None:
     if not d.planners:
         return None
@@ -508,8 +566,22 @@ def _clouds(d: _Data) -> str:
     return "## Fused clouds (PLY, coloured by organ, per-vertex `label`)\n\n" + "\n".join(lines)
 
 
-def write_report(runs: Sequence[str | Path], out: str | Path) -> Report:
-    """Build report.md (+ PNGs) in `out` from the saved runs."""
+@dataclass
+class NBVSections:
+    """The NBV part of a report: Markdown sections (each starting with `## `), the figures they reference (written
+    into the report folder), the sections left out for lack of data, and reading notes."""
+
+    runs: list[str]
+    planners: list[str]
+    n_episodes: int
+    sections: list[str]
+    figures: list[Path]
+    omitted: list[str]
+    notes: list[str]
+
+
+def nbv_sections(runs: Sequence[str | Path], out: str | Path) -> NBVSections:
+    """Every NBV section that the saved runs have data for; figures are written into `out`."""
     if not runs:
         raise InputError("compare: give at least one run folder")
     tables = load_runs(runs)
@@ -527,6 +599,8 @@ def write_report(runs: Sequence[str | Path], out: str | Path) -> Report:
                      (lambda: _fig8(d, out, figures), "Fig. 8 needs organ-forced runs (stem, leaf, flower)"),
                      (lambda: _stereo_depth(d), "GT vs stereo depth needs runs with --depth sgbm or net"),
                      (lambda: _oracle(d, out, figures), "the oracle section needs oracle runs or bounds.csv"),
+                     (lambda: _planning_time(d, out, figures), "the planning-time breakdown needs planners that "
+                                                               "plan (not only even-space)"),
                      (lambda: _system_time(d), "system time needs episodes")):
         text = fn()
         if text is None:
@@ -534,11 +608,18 @@ def write_report(runs: Sequence[str | Path], out: str | Path) -> Report:
         else:
             sections.append(text)
     sections.append(_clouds(d))
-    head = [f"# NBV planner comparison\n\nRuns: {', '.join(f'`{r}`' for r in runs)}. "
-            f"{len(tables.episodes)} episodes, planners: {', '.join(d.planners)}. System times are modelled, "
+    return NBVSections([str(r) for r in runs], d.planners, len(tables.episodes), sections, figures, omitted,
+                       tables.notes)
+
+
+def write_report(runs: Sequence[str | Path], out: str | Path) -> Report:
+    """Build report.md (+ PNGs) in `out` from the saved runs."""
+    nbv = nbv_sections(runs, out)
+    head = [f"# NBV planner comparison\n\nRuns: {', '.join(f'`{r}`' for r in nbv.runs)}. "
+            f"{nbv.n_episodes} episodes, planners: {', '.join(nbv.planners)}. System times are modelled, "
             "not measured on a robot."]
-    if omitted:
-        head.append("Omitted (no data): " + "; ".join(omitted) + ".")
-    head += [f"Note: {n}" for n in tables.notes]
-    md = write_text(out / "report.md", "\n\n".join(head + sections) + "\n")
-    return Report(md, figures)
+    if nbv.omitted:
+        head.append("Omitted (no data): " + "; ".join(nbv.omitted) + ".")
+    head += [f"Note: {n}" for n in nbv.notes]
+    md = write_text(Path(out) / "report.md", "\n\n".join(head + nbv.sections) + "\n")
+    return Report(md, nbv.figures)

@@ -12,6 +12,14 @@ Determinism: everything random is drawn from the seed: model init from (seed), t
 model's own randomness (denoising jitter) and the Chamfer subsets from (seed, step), re-seeded before every
 step inside `torch.random.fork_rng` (the caller's global RNG state is left as it was). So a run resumed
 from `last.pt` takes the same steps as an uninterrupted one, whatever the DataLoader worker count.
+
+Under torchrun (`training.distributed`): `batch_size` stays the global batch; rank r trains on its contiguous
+slice of every global batch of the same seeded order, with the jitter rows the single-process draw gives
+those pairs (`jitter_generator`), and DDP averages the gradients of losses weighted by the slice's share; the
+head BatchNorm normalises with global-batch statistics. So N processes take the steps of one process (up to
+float summation order). A trailing global batch smaller than the process count is left out of that epoch.
+Validation is sharded over the ranks and gathered; the BatchNorm re-estimation runs on every rank alike; only
+rank 0 writes the run folder, the others wait at a barrier.
 """
 
 from __future__ import annotations
@@ -26,7 +34,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, Subset
 
 from sempnbv_cli.config.training import CompletionTrainConfig
 from sempnbv_cli.datasets.torch_completion import CompletionH5Dataset
@@ -41,7 +49,20 @@ from sempnbv_cli.models.completion.checkpoint import (
     save_checkpoint,
 )
 from sempnbv_cli.models.weights import plain, torch_load
-from sempnbv_cli.training.common import derive_seed, resolve_device
+from sempnbv_cli.training.common import derive_seed
+from sempnbv_cli.training.distributed import (
+    DistContext,
+    all_gather_objects,
+    all_reduce_sum,
+    barrier,
+    launch_env,
+    local_batch_size,
+    local_batchnorm,
+    process_group,
+    shard,
+    shard_bounds,
+    wrap_model,
+)
 from sempnbv_cli.training.schedules import bn_momentum, make_scheduler, param_groups, set_bn_momentum
 
 #: Config fields a resumed run may change; any other difference is refused.
@@ -82,6 +103,36 @@ def build_model(model_config: Any, seed: int) -> torch.nn.Module:
         return build_completion_model(model_config)
 
 
+def jitter_generator(seed: int, step: int, skip_pairs: int = 0, num_denoise: int = 0,
+                     dtype: torch.dtype = torch.float32) -> torch.Generator:
+    """The generator of the denoising jitter of step `step`, advanced past the jitter of the `skip_pairs` pairs
+    that precede this rank's slice in the global batch (0 for a single process).
+
+    Why: the model draws one (b, num_denoise, 3) normal tensor per forward, and torch's CPU sampler fills
+    normals in blocks of 16 from consecutive uniforms; with num_denoise a multiple of 16 (tiny and paper: 64)
+    drawing and dropping skip_pairs rows first gives exactly the rows the single-process draw of the whole
+    global batch gives this rank's pairs, so N processes with B/N pairs see the jitter of one with B."""
+    g = torch.Generator().manual_seed(derive_seed(seed, 2, step))
+    if skip_pairs:
+        torch.randn((skip_pairs, num_denoise, 3), generator=g, dtype=dtype)
+    return g
+
+
+def epoch_batches(order: list[int], batch_size: int, world_size: int = 1) -> list[list[int]]:
+    """The global batches of one epoch: consecutive chunks of `batch_size` of `order`, the last one shorter;
+    with several processes a trailing chunk of fewer pairs than processes is dropped (a rank with no pair
+    could not take part in the step)."""
+    batches = [order[i:i + batch_size] for i in range(0, len(order), batch_size)]
+    if batches and len(batches[-1]) < world_size:
+        batches.pop()
+    return batches
+
+
+def steps_per_epoch(n_pairs: int, batch_size: int, world_size: int = 1) -> int:
+    """Optimiser steps of an epoch of n_pairs (`epoch_batches`)."""
+    return len(epoch_batches(list(range(n_pairs)), batch_size, world_size))
+
+
 def subsample(x: torch.Tensor, k: int | None, generator: torch.Generator) -> torch.Tensor:
     """x (B,N,3) → (B,k,3): the same random k of N points for every batch item (unchanged if k ≥ N)."""
     n = x.shape[1]
@@ -108,16 +159,20 @@ def recalibrate(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.d
 
 
 def validate(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.device, batch_size: int,
-             progress: Progress | None = None) -> float:
-    """Mean over pairs of CD-l1 (×1000) between the dense output (B,16384,3) and all GT points; eval mode."""
+             progress: Progress | None = None, dist_ctx: DistContext | None = None) -> float:
+    """Mean over pairs of CD-l1 (×1000) between the dense output (B,16384,3) and all GT points; eval mode.
+    With `dist_ctx` of several processes each rank evaluates its contiguous share of the pairs (call it on
+    every rank) and the per-pair values are gathered in order, so every rank returns the same mean."""
     from sempnbv_cli.geometry.chamfer import chamfer_l1
 
+    dctx = dist_ctx if dist_ctx is not None else DistContext()
+    part = Subset(ds, range(*shard_bounds(len(ds), dctx))) if dctx.active else ds
     was_training = model.training
     model.eval()
     values = []
     try:
         with torch.no_grad():
-            for batch in DataLoader(ds, batch_size=batch_size, shuffle=False):
+            for batch in DataLoader(part, batch_size=batch_size, shuffle=False):
                 dense = model(batch["partial"].to(device)).dense.float().cpu().numpy()
                 gt = batch["complete"].numpy()
                 for b in range(len(dense)):
@@ -126,6 +181,7 @@ def validate(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.devi
                         progress("val_step")
     finally:
         model.train(was_training)
+    values = [v for rank_values in all_gather_objects(values, dctx) for v in rank_values]
     return float(np.mean(values)) if values else math.nan
 
 
@@ -147,11 +203,21 @@ def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Pa
     from a sempnbv checkpoint or an official AdaPoinTr one ({"base_model": state_dict}, `module.` stripped;
     ignored when resuming). `stop_after`: end after this many epochs in this call (resume later).
     `model_config`: an AdaPoinTrConfig to use instead of COMPLETION_CONFIGS[cfg.model] (tests, experiments).
-    Writes last.pt, best.pt, history.json, resolved_config.yaml and manifest.json."""
+    Writes last.pt, best.pt, history.json, resolved_config.yaml and manifest.json.
+
+    Under torchrun (WORLD_SIZE/RANK/LOCAL_RANK set) every process calls this with the same arguments; see the
+    module docstring; `device` cuda then means cuda:LOCAL_RANK. Every rank returns the same result."""
+    local_batch_size(cfg.batch_size, launch_env())     # a config error on every rank, before any collective
+    with process_group(device) as (dist_ctx, dev):
+        return _train_completion(cfg, Path(data), Path(out), dev, dist_ctx, resume, init_from, stop_after,
+                                 model_config, progress if dist_ctx.is_main else None)
+
+
+def _train_completion(cfg: CompletionTrainConfig, data: Path, out: Path, dev: torch.device, dctx: DistContext,
+                      resume: bool, init_from: str | Path | None, stop_after: int | None, model_config: Any,
+                      progress: Progress | None) -> TrainResult:
     from sempnbv_cli.models.completion import COMPLETION_CONFIGS
 
-    data, out = Path(data), Path(out)
-    dev = resolve_device(device)
     last_path, best_path = out / "last.pt", out / "best.pt"
     if not resume and last_path.exists():
         raise InputError(f"{out}: already holds a training run (last.pt); pass --resume to continue it or "
@@ -171,17 +237,26 @@ def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Pa
     else:
         mcfg = model_config if model_config is not None else COMPLETION_CONFIGS[cfg.model]
 
+    spe = steps_per_epoch(len(train_ds), cfg.batch_size, dctx.world_size)
+    if ckpt is not None:
+        old_world = int(ckpt.get("world_size", 1))
+        if steps_per_epoch(len(train_ds), cfg.batch_size, old_world) != spe:
+            raise ConfigError(f"{last_path}: the run was trained by {old_world} process(es); with {dctx.world_size} "
+                              f"an epoch of {len(train_ds)} pairs at batch_size {cfg.batch_size} has another number "
+                              f"of steps; resume it with {old_world}")
+
     old_threads = torch.get_num_threads()
     torch.set_num_threads(cfg.threads)
-    record = RunRecord(out, "completion_train", cfg, cfg.seed)
-    record.add_input(data)
+    record = RunRecord(out, "completion_train", cfg, cfg.seed) if dctx.is_main else None
+    if record is not None:
+        record.add_input(data)
     try:
         model = build_model(mcfg, cfg.seed)
         if init_from is not None and ckpt is None:
-            record.add_input(init_from)
+            if record is not None:
+                record.add_input(init_from)
             load_weights(model, extract_state_dict(torch_load(init_from), str(init_from)), str(init_from))
         model.to(dev)
-        spe = math.ceil(len(train_ds) / cfg.batch_size)
         opt = torch.optim.AdamW(param_groups(model, cfg.weight_decay), lr=cfg.lr)
         sched = make_scheduler(opt, cfg.schedule, spe, cfg.epochs, cfg.warmup_epochs, cfg.min_lr_ratio)
         start_epoch, step, history = 0, 0, []
@@ -192,19 +267,23 @@ def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Pa
             sched.load_state_dict(ckpt["scheduler"])
             start_epoch, step = int(ckpt["epoch"]), int(ckpt["step"])
             history, best = list(ckpt.get("history", [])), dict(ckpt.get("best", best))
+        net = wrap_model(model, dctx)
         end_epoch = cfg.epochs if stop_after is None else min(cfg.epochs, start_epoch + stop_after)
         cuda_devices = [dev.index or 0] if dev.type == "cuda" else []
         with torch.random.fork_rng(devices=cuda_devices):
             if ckpt is not None and isinstance(ckpt.get("rng", {}).get("torch"), torch.Tensor):
                 torch.set_rng_state(ckpt["rng"]["torch"])
             for epoch in range(start_epoch, end_epoch):
-                metrics, step = _train_epoch(model, train_ds, opt, sched, cfg, epoch, step, spe, dev, progress)
-                recalibrate(model, calib_ds, dev, cfg.batch_size, derive_seed(cfg.seed, 4, epoch))
+                metrics, step = _train_epoch(model, train_ds, opt, sched, cfg, epoch, step, spe, dev, progress,
+                                             net, dctx)
+                with local_batchnorm(model):            # every rank alike, on the same pairs: no collectives
+                    recalibrate(model, calib_ds, dev, cfg.batch_size, derive_seed(cfg.seed, 4, epoch))
                 if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == cfg.epochs:
                     if len(val_ds):
                         if progress is not None:
-                            progress("val_start", pairs=len(val_ds))
-                        metrics["val_cd_l1"] = validate(model, val_ds, dev, cfg.batch_size, progress)
+                            lo, hi = shard_bounds(len(val_ds), dctx)
+                            progress("val_start", pairs=hi - lo)
+                        metrics["val_cd_l1"] = validate(model, val_ds, dev, cfg.batch_size, progress, dctx)
                     value = metrics.get(best["metric"])
                     improved = value is not None and math.isfinite(value) and (
                         best["value"] is None or value < best["value"])
@@ -213,29 +292,33 @@ def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Pa
                 else:
                     improved = False
                 history.append(metrics)
-                payload = {
-                    "model_name": cfg.model, "model_config": plain(mcfg), "model_state": model.state_dict(),
-                    "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch + 1,
-                    "step": step, "train_config": cfg.model_dump(mode="json"),
-                    "rng": {"seed": cfg.seed, "torch": torch.get_rng_state()}, "metrics": metrics,
-                    "best": best, "history": history,
-                    "init_from": str(init_from) if init_from is not None else (ckpt or {}).get("init_from"),
-                }
-                save_checkpoint(last_path, payload)
-                if improved:
-                    save_checkpoint(best_path, payload)
-                write_json(out / "history.json", history)
+                if dctx.is_main:
+                    payload = {
+                        "model_name": cfg.model, "model_config": plain(mcfg), "model_state": model.state_dict(),
+                        "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch + 1,
+                        "step": step, "train_config": cfg.model_dump(mode="json"),
+                        "rng": {"seed": cfg.seed, "torch": torch.get_rng_state()}, "metrics": metrics,
+                        "best": best, "history": history, "world_size": dctx.world_size,
+                        "init_from": str(init_from) if init_from is not None else (ckpt or {}).get("init_from"),
+                    }
+                    save_checkpoint(last_path, payload)
+                    if improved:
+                        save_checkpoint(best_path, payload)
+                    write_json(out / "history.json", history)
+                barrier(dctx)
                 if progress is not None:
                     progress("epoch_end", metrics=metrics)
-        for p in (last_path, best_path, out / "history.json"):
-            if p.exists():
-                record.add_output(p)
         epochs_done = history[-1]["epoch"] if history else start_epoch
-        n_params = sum(p.numel() for p in model.parameters())
-        record.finish(model=cfg.model, model_config=plain(mcfg), parameters=n_params, device=str(dev),
-                      epochs_done=epochs_done, steps=step, best=best,
-                      resumed_from_epoch=start_epoch if resume else None, train_pairs=len(train_ds),
-                      val_pairs=len(val_ds))
+        if record is not None:
+            for p in (last_path, best_path, out / "history.json"):
+                if p.exists():
+                    record.add_output(p)
+            n_params = sum(p.numel() for p in model.parameters())
+            record.finish(model=cfg.model, model_config=plain(mcfg), parameters=n_params, device=str(dev),
+                          epochs_done=epochs_done, steps=step, best=best,
+                          resumed_from_epoch=start_epoch if resume else None, train_pairs=len(train_ds),
+                          val_pairs=len(val_ds), world_size=dctx.world_size)
+        barrier(dctx)
     finally:
         torch.set_num_threads(old_threads)
     return TrainResult(out, last_path, best_path if best_path.exists() else None, epochs_done, step,
@@ -244,31 +327,46 @@ def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Pa
 
 def _train_epoch(model: torch.nn.Module, ds: CompletionH5Dataset, opt: torch.optim.Optimizer,
                  sched: torch.optim.lr_scheduler.LambdaLR, cfg: CompletionTrainConfig, epoch: int, step: int,
-                 steps_per_epoch: int, dev: torch.device, progress: Progress | None) -> tuple[dict, int]:
-    """One epoch of optimiser steps; returns (metrics with mean losses ×1000, the new step count)."""
+                 steps_per_epoch: int, dev: torch.device, progress: Progress | None,
+                 net: torch.nn.Module | None = None, dist_ctx: DistContext | None = None) -> tuple[dict, int]:
+    """One epoch of optimiser steps; returns (metrics with mean losses ×1000 over the global batches, the new
+    step count). `net`: the module to run forward (DDP around `model` under torchrun; default `model`)."""
+    dctx = dist_ctx if dist_ctx is not None else DistContext()
+    net = net if net is not None else model
     model.train()
     if cfg.schedule == "pointr":
         set_bn_momentum(model, bn_momentum(epoch))
     ds.set_epoch(epoch)
     order = torch.randperm(len(ds), generator=torch.Generator().manual_seed(derive_seed(cfg.seed, 1, epoch)))
-    loader = DataLoader(ds, batch_size=cfg.batch_size, sampler=order.tolist(), num_workers=cfg.workers)
+    batches = epoch_batches(order.tolist(), cfg.batch_size, dctx.world_size)
+    loader = DataLoader(ds, batch_sampler=[shard(b, dctx) for b in batches], num_workers=cfg.workers)
     if progress is not None:
         progress("epoch_start", epoch=epoch + 1, epochs=cfg.epochs, steps=steps_per_epoch)
     sums: dict[str, float] = {}
     n_batches, t0 = 0, time.perf_counter()
     lr = opt.param_groups[0]["lr"]
-    for batch in loader:
-        jitter_gen = torch.Generator().manual_seed(derive_seed(cfg.seed, 2, step))
+    dtype = next(model.parameters()).dtype
+    for global_batch, batch in zip(batches, loader):
+        lo, hi = shard_bounds(len(global_batch), dctx)
+        jitter_gen = jitter_generator(cfg.seed, step, lo, model.config.num_denoise, dtype)
         gen = torch.Generator().manual_seed(derive_seed(cfg.seed, 3, step))
         partial = batch["partial"].to(dev)
         gt = batch["complete"].to(dev)
-        out = model(partial, generator=jitter_gen)
+        out = net(partial, generator=jitter_gen)
         if cfg.chamfer_subsample is not None:
             out = with_dense(out, subsample(out.dense, cfg.chamfer_subsample, gen))
             gt = subsample(gt, cfg.chamfer_subsample, gen)
         losses = model.loss(out, gt)
         total = losses["total"]
-        total_value = float(total.detach())
+        values = {k: float(v.detach() if isinstance(v, torch.Tensor) else v) for k, v in losses.items()}
+        if dctx.active:
+            # the losses are means over the slice's pairs: weighted by the slice's share, the DDP gradient
+            # average and these sums are those of the mean over the global batch
+            share = (hi - lo) / len(global_batch)
+            reduced = all_reduce_sum([share * v for v in values.values()], dctx).tolist()
+            values = dict(zip(values, reduced))
+            total = total * (share * dctx.world_size)
+        total_value = values["total"]
         if not math.isfinite(total_value):
             raise ConfigError(f"training diverged at epoch {epoch + 1}, step {step + 1}: loss {total_value} "
                                "(lower lr, or check the data's scale: metres, plant near the origin)")
@@ -281,11 +379,12 @@ def _train_epoch(model: torch.nn.Module, ds: CompletionH5Dataset, opt: torch.opt
         sched.step()
         step += 1
         n_batches += 1
-        for k, v in losses.items():
-            sums[k] = sums.get(k, 0.0) + 1000.0 * float(v.detach() if isinstance(v, torch.Tensor) else v)
+        for k, v in values.items():
+            sums[k] = sums.get(k, 0.0) + 1000.0 * v
         if progress is not None:
             progress("step", loss=1000.0 * total_value, lr=lr)
     metrics = {"epoch": epoch + 1, "step": step, "lr": lr, "seconds": round(time.perf_counter() - t0, 3),
-               "pairs_per_s": round(len(ds) / max(time.perf_counter() - t0, 1e-9), 3)}
+               "pairs_per_s": round(len(ds) / max(time.perf_counter() - t0, 1e-9), 3),
+               "world_size": dctx.world_size}
     metrics.update({f"train_{k}": v / max(n_batches, 1) for k, v in sums.items()})
     return metrics, step

@@ -13,6 +13,13 @@ Determinism: model init from (seed); sample k = step·B + j of the run is pair p
 e = k div n, with perm_e drawn from (seed, epoch), and its crop and jitter from (seed, epoch, row). The
 network has no randomness of its own. So a run resumed from `last.pt` takes exactly the steps of an
 uninterrupted one.
+
+Under torchrun (`training.distributed`): `batch_size` stays the global batch; rank r takes its contiguous
+slice of every step's samples (the same crops and jitter: they depend on (seed, epoch, row) only), the loss
+of each slice is weighted by its share of the valid pixels so that the DDP gradient average is the gradient of
+the global-batch loss, and the BatchNorms normalise with global-batch statistics: N processes take the steps of
+one (up to float summation order). Validation is sharded over the ranks and gathered; only rank 0 writes the
+run folder, the others wait at a barrier.
 """
 
 from __future__ import annotations
@@ -45,7 +52,19 @@ from sempnbv_cli.models.stereo.config import STEREO_CONFIGS, IGEVConfig
 from sempnbv_cli.models.stereo.igev import IGEVStereo, StereoOutput, build_stereo_model, normalize
 from sempnbv_cli.models.stereo.inference import StereoPredictor
 from sempnbv_cli.models.weights import plain, torch_load
-from sempnbv_cli.training.common import derive_seed, resolve_device
+from sempnbv_cli.training.common import derive_seed
+from sempnbv_cli.training.distributed import (
+    DistContext,
+    all_gather_objects,
+    all_reduce_sum,
+    barrier,
+    launch_env,
+    local_batch_size,
+    process_group,
+    shard,
+    shard_bounds,
+    wrap_model,
+)
 
 SECTION = "stereo_train"
 #: Config fields a resumed run may change; any other difference is refused.
@@ -102,10 +121,13 @@ def build_model(model_config: IGEVConfig, seed: int) -> IGEVStereo:
 
 class StepBatches(Sampler):
     """Batches of steps [start, end): step s holds samples k = s·B … s·B + B − 1, sample k being
-    (epoch k div n, index perm_epoch[k mod n]) with perm_epoch a seeded permutation of the n pairs."""
+    (epoch k div n, index perm_epoch[k mod n]) with perm_epoch a seeded permutation of the n pairs. With
+    `dist_ctx` of several processes each batch is this rank's contiguous slice of the global one."""
 
-    def __init__(self, n: int, batch_size: int, seed: int, start: int, end: int):
+    def __init__(self, n: int, batch_size: int, seed: int, start: int, end: int,
+                 dist_ctx: DistContext | None = None):
         self.n, self.batch_size, self.seed, self.start, self.end = n, batch_size, seed, start, end
+        self.dist_ctx = dist_ctx if dist_ctx is not None else DistContext()
         self._perms: dict[int, list[int]] = {}
 
     def _perm(self, epoch: int) -> list[int]:
@@ -123,7 +145,7 @@ class StepBatches(Sampler):
             for k in range(s * self.batch_size, (s + 1) * self.batch_size):
                 epoch = k // self.n
                 batch.append((epoch, self._perm(epoch)[k % self.n]))
-            yield batch
+            yield shard(batch, self.dist_ctx)
 
 
 def split_rows(data: Path, cfg: StereoTrainConfig) -> tuple[list[int], str, list[int]]:
@@ -142,15 +164,18 @@ def split_rows(data: Path, cfg: StereoTrainConfig) -> tuple[list[int], str, list
 
 
 def validate(model: IGEVStereo, ds: StereoH5Dataset, device: torch.device, iters: int,
-             progress: Progress | None = None) -> dict[str, float]:
-    """Mean over the pairs of `ds` (full images) of the per-image EPE and Bad-x (all valid pixels), eval mode."""
+             progress: Progress | None = None, dist_ctx: DistContext | None = None) -> dict[str, float]:
+    """Mean over the pairs of `ds` (full images) of the per-image EPE and Bad-x (all valid pixels), eval mode.
+    With `dist_ctx` of several processes each rank predicts its contiguous share of the pairs (call it on every
+    rank) and the per-image metrics are gathered in order, so every rank returns the same means."""
     from sempnbv_cli.eval.stereo import mean_metrics, stereo_metrics
 
+    dctx = dist_ctx if dist_ctx is not None else DistContext()
     was_training = model.training
     predictor = StereoPredictor(model, device, iters=iters)
     per = []
     try:
-        for i in range(len(ds)):
+        for i in range(*shard_bounds(len(ds), dctx)):
             raw = ds.read(i)
             pred = predictor.predict(raw["left"], raw["right"])
             per.append(stereo_metrics(pred, raw["disparity"], valid=raw["valid"]))
@@ -158,7 +183,7 @@ def validate(model: IGEVStereo, ds: StereoH5Dataset, device: torch.device, iters
                 progress("val_step")
     finally:
         model.train(was_training)
-    m = mean_metrics(per)
+    m = mean_metrics([x for rank_per in all_gather_objects(per, dctx) for x in rank_per])
     return {f"val_{k}": v for k, v in m.items()}
 
 
@@ -191,9 +216,19 @@ def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, devi
     from another stereo checkpoint (fine-tuning, e.g. generic → plants; ignored when resuming). `stop_after`:
     end after this many steps in this call (continue later with resume). `model_config`: an IGEVConfig instead
     of STEREO_CONFIGS[cfg.model] (tests). Writes last.pt, best.pt, history.json, resolved_config.yaml and
-    manifest.json."""
-    data, out = Path(data), Path(out)
-    dev = resolve_device(device)
+    manifest.json.
+
+    Under torchrun (WORLD_SIZE/RANK/LOCAL_RANK set) every process calls this with the same arguments; see the
+    module docstring; `device` cuda then means cuda:LOCAL_RANK. Every rank returns the same result."""
+    local_batch_size(cfg.batch_size, launch_env())     # a config error on every rank, before any collective
+    with process_group(device) as (dist_ctx, dev):
+        return _train_stereo(cfg, Path(data), Path(out), dev, dist_ctx, resume, init_from, stop_after,
+                             model_config, progress if dist_ctx.is_main else None)
+
+
+def _train_stereo(cfg: StereoTrainConfig, data: Path, out: Path, dev: torch.device, dctx: DistContext,
+                  resume: bool, init_from: str | Path | None, stop_after: int | None,
+                  model_config: IGEVConfig | None, progress: Progress | None) -> StereoTrainResult:
     last_path, best_path = out / "last.pt", out / "best.pt"
     if not resume and last_path.exists():
         raise InputError(f"{out}: already holds a training run (last.pt); pass --resume to continue it or "
@@ -215,12 +250,14 @@ def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, devi
 
     old_threads = torch.get_num_threads()
     torch.set_num_threads(cfg.threads)
-    record = RunRecord(out, SECTION, cfg, cfg.seed)
-    record.add_input(data)
+    record = RunRecord(out, SECTION, cfg, cfg.seed) if dctx.is_main else None
+    if record is not None:
+        record.add_input(data)
     try:
         model = build_model(mcfg, cfg.seed)
         if init_from is not None and ckpt is None:
-            record.add_input(init_from)
+            if record is not None:
+                record.add_input(init_from)
             load_weights(model, extract_state_dict(torch_load(init_from), str(init_from)), str(init_from))
         model.to(dev)
         opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, eps=1e-8)
@@ -237,10 +274,11 @@ def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, devi
             step = int(ckpt["step"])
             history, best = list(ckpt.get("history", [])), dict(ckpt.get("best", best))
             running = dict(ckpt.get("running", running))
+        net = wrap_model(model, dctx)
         start = step
         end = cfg.steps if stop_after is None else min(cfg.steps, start + stop_after)
-        loader = DataLoader(train_ds, batch_sampler=StepBatches(len(train_ds), cfg.batch_size, cfg.seed, start, end),
-                            num_workers=cfg.workers)
+        loader = DataLoader(train_ds, num_workers=cfg.workers,
+                            batch_sampler=StepBatches(len(train_ds), cfg.batch_size, cfg.seed, start, end, dctx))
         if progress is not None:
             progress("start", steps=cfg.steps, done=start)
 
@@ -248,7 +286,7 @@ def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, devi
             return {"model_name": cfg.model, "model_config": plain(mcfg), "model_state": model.state_dict(),
                     "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "step": step,
                     "train_config": cfg.model_dump(mode="json"), "metrics": metrics, "best": best,
-                    "history": history, "running": running,
+                    "history": history, "running": running, "world_size": dctx.world_size,
                     "init_from": str(init_from) if init_from is not None else (ckpt or {}).get("init_from")}
 
         _set_train_mode(model, cfg.freeze_bn)
@@ -257,9 +295,18 @@ def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, devi
             left = normalize(batch["left"].to(dev))
             right = normalize(batch["right"].to(dev))
             gt, valid = batch["disparity"].to(dev), batch["valid"].to(dev)
-            res = model(left, right, iters=train_iters)
+            res = net(left, right, iters=train_iters)
             loss, info = sequence_loss(res, gt, valid, float(mcfg.max_disp), cfg.loss_gamma)
             value = float(loss.detach())
+            if dctx.active:
+                # loss and EPE are means over the slice's valid pixels: weighted by the slice's share of the
+                # global batch's valid pixels, the DDP gradient average and these sums are the global means
+                n_local = info["n_px"]
+                n_px, loss_sum, epe_sum = all_reduce_sum(
+                    [n_local, value * n_local, info["epe_px"] * n_local], dctx).tolist()
+                n_px = max(n_px, 1.0)
+                value, info = loss_sum / n_px, {"epe_px": epe_sum / n_px, "n_px": int(n_px)}
+                loss = loss * (n_local * dctx.world_size / n_px)
             if not math.isfinite(value):
                 raise ConfigError(f"training diverged at step {step + 1}: loss {value} (lower lr?)")
             opt.zero_grad(set_to_none=True)
@@ -277,11 +324,13 @@ def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, devi
             if step % cfg.val_every == 0 or step == cfg.steps:
                 n = max(running["n"], 1)
                 metrics = {"step": step, "lr": lr, "train_loss": running["loss"] / n,
-                           "train_epe_px": running["epe_px"] / n, "s_per_step": running["seconds"] / n}
+                           "train_epe_px": running["epe_px"] / n, "s_per_step": running["seconds"] / n,
+                           "world_size": dctx.world_size}
                 if val_ds is not None:
                     if progress is not None:
-                        progress("val_start", pairs=len(val_ds))
-                    metrics.update(validate(model, val_ds, dev, valid_iters, progress))
+                        lo, hi = shard_bounds(len(val_ds), dctx)
+                        progress("val_start", pairs=hi - lo)
+                    metrics.update(validate(model, val_ds, dev, valid_iters, progress, dctx))
                     _set_train_mode(model, cfg.freeze_bn)
                 value = metrics.get(best["metric"])
                 improved = value is not None and math.isfinite(value) and (
@@ -290,24 +339,31 @@ def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, devi
                     best = {"metric": best["metric"], "value": value, "step": step}
                 history.append(metrics)
                 running = {"loss": 0.0, "epe_px": 0.0, "n": 0, "seconds": 0.0}
-                save_checkpoint(last_path, payload(metrics))
-                if improved:
-                    save_checkpoint(best_path, payload(metrics))
-                write_json(out / "history.json", history)
+                if dctx.is_main:
+                    save_checkpoint(last_path, payload(metrics))
+                    if improved:
+                        save_checkpoint(best_path, payload(metrics))
+                    write_json(out / "history.json", history)
+                barrier(dctx)
                 if progress is not None:
                     progress("val_end", metrics=metrics)
             elif step % cfg.save_every == 0 or step == end:
-                save_checkpoint(last_path, payload(history[-1] if history else {}))
-        if start == end and not last_path.exists():
+                if dctx.is_main:
+                    save_checkpoint(last_path, payload(history[-1] if history else {}))
+                barrier(dctx)
+        if start == end and dctx.is_main and not last_path.exists():
             save_checkpoint(last_path, payload({}))
-        for p in (last_path, best_path, out / "history.json"):
-            if p.exists():
-                record.add_output(p)
-        n_params = sum(p.numel() for p in model.parameters())
-        record.finish(model=cfg.model, model_config=plain(mcfg), parameters=n_params, device=str(dev), steps=step,
-                      best=best, resumed_from_step=start if resume else None, train_pairs=len(train_ds),
-                      val_pairs=len(val_ds) if val_ds is not None else 0, val_split=val_split,
-                      train_iters=train_iters, valid_iters=valid_iters)
+        if record is not None:
+            for p in (last_path, best_path, out / "history.json"):
+                if p.exists():
+                    record.add_output(p)
+            n_params = sum(p.numel() for p in model.parameters())
+            record.finish(model=cfg.model, model_config=plain(mcfg), parameters=n_params, device=str(dev),
+                          steps=step, best=best, resumed_from_step=start if resume else None,
+                          train_pairs=len(train_ds), val_pairs=len(val_ds) if val_ds is not None else 0,
+                          val_split=val_split, train_iters=train_iters, valid_iters=valid_iters,
+                          world_size=dctx.world_size)
+        barrier(dctx)
     finally:
         torch.set_num_threads(old_threads)
     return StereoTrainResult(out, last_path, best_path if best_path.exists() else None, step, best["metric"],

@@ -1,0 +1,46 @@
+"""Hand-made NBV run tables (steps.csv, episodes.csv, bounds.csv) with known final values, for report tests."""
+
+from sempnbv_cli.episodes.results import write_csv
+
+#: final observed 2 mm voxels per (planner, species); 5 mm = half; coverage = observed / 4000.
+FINAL = {
+    "even:11": {"boxwood": 1000, "taro": 500}, "even:4": {"boxwood": 1150, "taro": 575},
+    "even:38": {"boxwood": 800, "taro": 400}, "whole": {"boxwood": 1100, "taro": 600},
+    "semp": {"boxwood": 1200, "taro": 550}, "semp:stem": {"boxwood": 900, "taro": 560},
+    "pred:r100": {"boxwood": 1010, "taro": 505}, "oracle": {"boxwood": 1300, "taro": 700},
+    "whole@sgbm": {"boxwood": 880, "taro": 420},
+}
+VIEWS = {"even:4": 20, "even:38": 3}
+
+
+def write_run(folder, planners, seeds=(0, 1)):
+    """A run folder with the episodes of `planners` on boxwood#0 and taro#0 for each seed."""
+    steps, episodes, bounds = [], [], []
+    for p in planners:
+        n = VIEWS.get(p, 8)
+        plan = 0.001 if p.startswith("even") else 0.1 if p != "semp" else 0.3
+        for sp, final in FINAL[p].items():
+            for seed in seeds:
+                for k in range(n):
+                    obs = final * (k + 1) / n
+                    steps.append({"plant": f"{sp}#0", "species": sp, "planner": p, "seed": seed, "step": k,
+                                  "observed_2mm": obs, "observed_5mm": obs / 2, "coverage_2mm": obs / 4000,
+                                  "coverage_5mm": obs / 8000, "efficiency_2mm": 0.5, "efficiency_5mm": 0.25,
+                                  "plan_s": plan * (k > 0), "completion_s": 0.4 * plan * (k > 0),
+                                  "candidates_s": 0.1 * plan * (k > 0), "hpr_s": 0.5 * plan * (k > 0),
+                                  "other_s": 0.0, "motion_s": 1.0 * (k > 0)})
+                episodes.append({"plant": f"{sp}#0", "species": sp, "planner": p, "seed": seed, "views": n,
+                                 "observed_2mm": final, "coverage_2mm": final / 4000, "observed_5mm": final / 2,
+                                 "coverage_5mm": final / 8000, "plan_s_median": 0.1, "motion_s": n - 1.0,
+                                 "system_s": 90.0 + n, "system_time": "modelled",
+                                 "cloud_ply": f"clouds/{sp}-0__{p.replace(':', '-')}__s{seed}.ply"})
+    for sp in ("boxwood", "taro"):
+        for seed in seeds:
+            for k in range(1, 9):
+                bounds.append({"plant": f"{sp}#0", "species": sp, "seed": seed, "k": k,
+                               "greedy_coverage_2mm": 0.05 * k, "bound_coverage_2mm": 0.07 * k,
+                               "online_bound_coverage_2mm": 0.06 * k})
+    write_csv(folder / "steps.csv", steps, list(steps[0]))
+    write_csv(folder / "episodes.csv", episodes, list(episodes[0]))
+    write_csv(folder / "bounds.csv", bounds, list(bounds[0]))
+    return folder
