@@ -79,7 +79,7 @@ train-default: setup
 		--ckpt $(DEFAULT_MODEL) --out $(dir $(DEFAULT_MODEL))completion_tiny_eval
 
 # The shipped stereo model and Table II: plant stereo pairs (≈ 1 min) and the generic procedural set (≈ 3 min),
-# then tiny IGEV: 600 steps on the generic set → 600 fine-tuning steps on plants (the shipped model, ≈ 27 min on
+# then tiny IGEV: 600 steps on the generic set → 1,800 fine-tuning steps on plants (the shipped model, ≈ 55 min on
 # one core) beside 1,200 steps on plants alone (the other core), export, Table II. Every step resumes.
 train-default-stereo: setup
 	$(BIN)/sempnbv gen-dataset --config configs/quick.yaml --only stereo --out $(STEREO_DATA)
@@ -88,7 +88,7 @@ train-default-stereo: setup
 		--out $(STEREO_RUNS)/plants $$([ -f $(STEREO_RUNS)/plants/last.pt ] && echo --resume) & plants=$$!; \
 	$(BIN)/sempnbv train-stereo --config configs/quick.yaml --data $(STEREO_GENERIC)/stereo_generic.h5 \
 		--steps 600 --out $(STEREO_RUNS)/generic $$([ -f $(STEREO_RUNS)/generic/last.pt ] && echo --resume) && \
-	$(BIN)/sempnbv train-stereo --config configs/quick.yaml --data $(STEREO_DATA)/stereo.h5 --steps 600 \
+	$(BIN)/sempnbv train-stereo --config configs/quick.yaml --data $(STEREO_DATA)/stereo.h5 --steps 1800 \
 		--lr 2e-4 --init-from $(STEREO_RUNS)/generic/best.pt --out $(STEREO_RUNS)/finetune \
 		$$([ -f $(STEREO_RUNS)/finetune/last.pt ] && echo --resume); status=$$?; wait $$plants && exit $$status
 	$(BIN)/sempnbv export-stereo $(STEREO_RUNS)/finetune/best.pt $(STEREO_MODEL)

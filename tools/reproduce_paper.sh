@@ -14,12 +14,12 @@ SEMPNBV="$BIN/sempnbv"
 ORGANS=whole,pred:r100,pred:r1000,pred:r10000,semp,stem,leaf,flower,oracle,volumetric
 case "$SCALE" in
   # CI: every stage in seconds (160 × 90 images, 3-view episodes, one epoch / two steps of training), 2 plants.
-  ci) CONFIG=configs/ci.yaml; EVEN=even:38,even:11,even:4; NBV_ONLY=(--species B,IC); STEREO_STEPS=() ;;
+  ci) CONFIG=configs/ci.yaml; EVEN=even:38,even:11,even:4; NBV_ONLY=(--species B,IC); STEREO_STEPS=(); FINETUNE_STEPS=() ;;
   # CPU (default): the quick configs, ≈ 2–2.5 h on 2 cores; even-space with 3, 4, 5, 7, 8, 10, 14, 20, 27, 40 images.
   cpu) CONFIG=configs/quick.yaml; EVEN=even:38,even:20,even:16,even:13,even:11,even:8,even:6,even:4,even:3,even:2
-       NBV_ONLY=(); STEREO_STEPS=(--steps 600) ;;
+       NBV_ONLY=(); STEREO_STEPS=(--steps 600); FINETUNE_STEPS=(--steps 1800) ;;
   # Paper scale (a GPU or a cluster): configs/paper.yaml and every even-space step 2 … 38.
-  paper) CONFIG=configs/paper.yaml; EVEN=$(seq -s, -f 'even:%g' 2 38); NBV_ONLY=(); STEREO_STEPS=() ;;
+  paper) CONFIG=configs/paper.yaml; EVEN=$(seq -s, -f 'even:%g' 2 38); NBV_ONLY=(); STEREO_STEPS=(); FINETUNE_STEPS=() ;;
   *) echo "reproduce-paper: SCALE=$SCALE: expected cpu, ci or paper" >&2; exit 2 ;;
 esac
 R=${OUT:-runs/reproduce-$SCALE}
@@ -39,7 +39,7 @@ stereo_status=0
 {
   "$SEMPNBV" train-stereo --config "$CONFIG" --data "$R/stereo_generic/stereo_generic.h5" "${STEREO_STEPS[@]}" \
     --out "$R/stereo/generic" $(resume "$R/stereo/generic") &&
-  "$SEMPNBV" train-stereo --config "$CONFIG" --data "$R/stereo_data/stereo.h5" "${STEREO_STEPS[@]}" --lr 2e-4 \
+  "$SEMPNBV" train-stereo --config "$CONFIG" --data "$R/stereo_data/stereo.h5" "${FINETUNE_STEPS[@]}" --lr 2e-4 \
     --init-from "$R/stereo/generic/best.pt" --out "$R/stereo/finetune" $(resume "$R/stereo/finetune")
 } > "$R/train_stereo.log" 2>&1 || stereo_status=$?
 completion_status=0
