@@ -44,12 +44,14 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 # The main job: even-space (3, 8 and 20 images), WholeNBV and SemP-NBV with 8 images on the 12 test plants of
-# the built-in test scene (GT depth, shipped completion model), then the comparison report.
+# the built-in test scene (GT depth, shipped completion model), then the report (with the shipped models' Table I
+# and Table II).
 demo: setup
 	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --planner even:38,even:11,even:4,whole,semp \
 		--out $(DEMO_OUT)/nbv
-	$(BIN)/sempnbv compare $(DEMO_OUT)/nbv --out $(DEMO_OUT)/report
-	@echo "demo report: $(DEMO_OUT)/report/report.md (figures beside it; fused clouds under $(DEMO_OUT)/nbv/clouds)"
+	$(BIN)/sempnbv report $(DEMO_OUT)/nbv data/models/completion_tiny_eval data/models/stereo_tiny_eval \
+		--out $(DEMO_OUT)/report
+	@echo "demo report: $(DEMO_OUT)/report/report.html (Markdown twin report.md; fused clouds under $(DEMO_OUT)/nbv/clouds)"
 
 test: setup
 	$(BIN)/python -m pytest -q

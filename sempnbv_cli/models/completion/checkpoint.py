@@ -62,8 +62,10 @@ def _tuples(v: Any) -> Any:
 def save_checkpoint(path: str | Path, payload: dict) -> Path:
     """Write `payload` (our format; `format`, `format_version`, `package_version` are added) atomically."""
     data = {"format": FORMAT, "format_version": FORMAT_VERSION, "package_version": __version__, **payload}
-    with atomic_path(path) as tmp:
-        torch.save(data, tmp)
+    # through a file handle: torch names the zip's records after a path's file name, here a random temporary
+    # one, so saving by path would give different bytes (and SHA-256) for the same weights
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        torch.save(data, f)
     return Path(path)
 
 
