@@ -15,10 +15,10 @@ ORGANS=whole,pred:r100,pred:r1000,pred:r10000,semp,stem,leaf,flower,oracle,volum
 case "$SCALE" in
   # CI: every stage in seconds (160 × 90 images, 3-view episodes, one epoch / two steps of training), 2 plants.
   ci) CONFIG=configs/ci.yaml; EVEN=even:38,even:11,even:4; NBV_ONLY=(--species B,IC); STEREO_STEPS=(); FINETUNE_STEPS=() ;;
-  # CPU (default): the quick configs, ≈ 2–2.5 h on 2 cores; even-space with 3, 4, 5, 7, 8, 10, 14, 20, 27, 40 images.
-  cpu) CONFIG=configs/quick.yaml; EVEN=even:38,even:20,even:16,even:13,even:11,even:8,even:6,even:4,even:3,even:2
+  # CPU (default): the quick configs, ≈ 2 h on 2 cores; the paper's even-space sweep, every step 2 … 38 (3 … 40 images).
+  cpu) CONFIG=configs/quick.yaml; EVEN=$(seq -s, -f 'even:%g' 2 38)
        NBV_ONLY=(); STEREO_STEPS=(--steps 600); FINETUNE_STEPS=(--steps 1800) ;;
-  # Paper scale (a GPU or a cluster): configs/paper.yaml and every even-space step 2 … 38.
+  # Paper scale (a GPU or a cluster): configs/paper.yaml.
   paper) CONFIG=configs/paper.yaml; EVEN=$(seq -s, -f 'even:%g' 2 38); NBV_ONLY=(); STEREO_STEPS=(); FINETUNE_STEPS=() ;;
   *) echo "reproduce-paper: SCALE=$SCALE: expected cpu, ci or paper" >&2; exit 2 ;;
 esac

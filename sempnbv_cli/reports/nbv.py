@@ -276,7 +276,15 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
     evens = sorted((n, p) for p in d.planners if (n := _even_n(p)) is not None)
     if not evens:
         return None
-    nbv = [p for p in d.planners if _even_n(p) is None and not p.startswith("oracle")]
+    # the equivalent-views table covers every ground-truth-depth planner; the figure draws the main ones only
+    # (Fig. 7 and 8 have the Pred-NBV radii and the organ-forced variants, the stereo section the @depth runs)
+    nbv = [p for p in d.planners if _even_n(p) is None and not p.startswith("oracle") and "@" not in p]
+    drawn = [p for p in nbv if not p.startswith("pred") and not _is_organ(p)]
+    # even-space steps that give the same number of images (e.g. 27 … 38 → 3) are pooled per image count
+    by_views: dict[int, list[str]] = {}
+    for _, p in evens:
+        by_views.setdefault(int(round(float(np.nanmean(d.values(p, "views"))))), []).append(p)
+    xs = sorted(by_views)
     relative = EVEN_8 in d.final
     suffixes = d.suffixes[:2]
     fig, axes = _figure(len(suffixes), 2, (11, 4.0 * len(suffixes)))
@@ -291,8 +299,7 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
             return 100.0 + improvement_pct(d.values(p, key, pairs), d.values(EVEN_8, key, pairs)), pairs
 
         ax = axes[i][0]
-        xs = [float(np.nanmean(d.values(p, "views"))) for _, p in evens]
-        groups = [metric(p)[0] for _, p in evens]
+        groups = [np.concatenate([metric(p)[0] for p in by_views[k]]) for k in xs]
         _band(ax, xs, groups, "even-space", color="tab:blue")
         means = np.array([np.nanmean(g) if len(g) else math.nan for g in groups])
         for p in nbv:
@@ -300,10 +307,11 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
             if len(vals) == 0:
                 continue
             m = float(np.nanmean(vals))
-            ax.axhline(m, ls="--", lw=1.2, label=f"{p} ({np.nanmean(d.values(p, 'views')):.0f} images)",
-                       color=f"C{(nbv.index(p) + 1) % 10}")
+            if p in drawn:
+                ax.axhline(m, ls="--", lw=1.2, label=f"{p} ({np.nanmean(d.values(p, 'views')):.0f} images)",
+                           color=f"C{(drawn.index(p) + 1) % 10}")
             ok = np.isfinite(means)
-            eq = equivalent_views(np.array(xs)[ok], means[ok], m) if ok.sum() >= 2 else math.nan
+            eq = equivalent_views(np.array(xs, float)[ok], means[ok], m) if ok.sum() >= 2 else math.nan
             paper = PAPER_EQUIVALENT_VIEWS.get(s) if p == "whole" else None
             lines.append(f"| {s} | {p} | {_fmt(m, 1)} | {_fmt(eq, 1)} | {paper if paper else '–'} |")
         ax.set_xlabel("images per plant (even-space)")
@@ -312,7 +320,7 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         ax = axes[i][1]
-        for p in ([EVEN_8] if relative else []) + nbv:
+        for p in ([EVEN_8] if relative else []) + drawn:
             ks, vals = d.curve(p, f"efficiency_{s}")
             sel = ks >= 1
             if sel.any():
@@ -324,9 +332,13 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
     figures.append(_save(fig, out / "fig6_even_space.png"))
     what = "observed points relative to even-space-8 (paired per plant and seed)" if relative else "GT coverage"
     span = f"{min(xs):.0f}" if min(xs) == max(xs) else f"{min(xs):.0f}–{max(xs):.0f}"
+    pooled = "; ".join(f"{k} images: {', '.join(by_views[k])}" for k in xs if len(by_views[k]) > 1)
+    drawn_text = f" ({', '.join(drawn)})" if drawn else ""
+    pooled_text = f"Even-space steps giving the same number of images are pooled ({pooled}). " if pooled else ""
     text = (f"## Fig. 6 analogue: even-space with {span} images vs NBV\n\n"
             f"![Fig. 6](fig6_even_space.png)\n\nLeft: {what}, mean and 95 % CI over plants × seeds; dashed lines: "
-            "the NBV planners. Right: the paper's per-view efficiency (new voxels ÷ plant pixels, from image 2). "
+            f"the NBV planners{drawn_text}; the table lists every planner with ground-truth depth. {pooled_text}"
+            "Right: the paper's per-view efficiency (new voxels ÷ plant pixels, from image 2). "
             "Even-space images needed to match each NBV planner (linear interpolation of the even-space means; the "
             "paper: WholeNBV-8 ≈ 20 images at 2 mm, ≈ 14 at 5 mm):\n\n"
             "| voxel | planner | value | equivalent even-space images | paper |\n|---|---|---|---|---|\n"

@@ -5,12 +5,13 @@ from sempnbv_cli.episodes.results import write_csv
 #: final observed 2 mm voxels per (planner, species); 5 mm = half; coverage = observed / 4000.
 FINAL = {
     "even:11": {"boxwood": 1000, "taro": 500}, "even:4": {"boxwood": 1150, "taro": 575},
-    "even:38": {"boxwood": 800, "taro": 400}, "whole": {"boxwood": 1100, "taro": 600},
+    "even:38": {"boxwood": 800, "taro": 400}, "even:27": {"boxwood": 880, "taro": 440},
+    "whole": {"boxwood": 1100, "taro": 600},
     "semp": {"boxwood": 1200, "taro": 550}, "semp:stem": {"boxwood": 900, "taro": 560},
     "pred:r100": {"boxwood": 1010, "taro": 505}, "oracle": {"boxwood": 1300, "taro": 700},
     "whole@sgbm": {"boxwood": 880, "taro": 420},
 }
-VIEWS = {"even:4": 20, "even:38": 3}
+VIEWS = {"even:4": 20, "even:38": 3, "even:27": 3}
 
 
 def write_run(folder, planners, seeds=(0, 1)):

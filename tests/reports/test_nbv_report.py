@@ -8,7 +8,7 @@ from sempnbv_cli.reports.nbv import load_runs, write_report
 
 
 def test_full_report_numbers(tmp_path):
-    a = write_run(tmp_path / "a", ["even:11", "even:4", "even:38", "whole", "semp"])
+    a = write_run(tmp_path / "a", ["even:11", "even:4", "even:38", "even:27", "whole", "semp"])
     b = write_run(tmp_path / "b", ["even:11", "semp:stem", "pred:r100", "oracle", "whole@sgbm"])
     rep = write_report([a, b], tmp_path / "rep")
     md = rep.markdown.read_text()
@@ -27,6 +27,9 @@ def test_full_report_numbers(tmp_path):
     assert "| 2mm | whole | 115.0 | 20.0 | 20 |" in md
     assert "| 2mm | pred:r100 | 101.0 | 8.8 | – |" in md
     assert "even-space with 3–20 images" in md
+    # even:38 and even:27 both take 3 images (80 % and 88 % of even-8): pooled into one point at 84 %, so
+    # pred:r100 (101 %) still interpolates between 8 and 20 images; stereo-depth runs are not in the table
+    assert "pooled (3 images: even:27, even:38)" in md and "| 2mm | whole@sgbm |" not in md
     # the four even-8 episodes repeated in run b are read once
     assert md.count("already read from an earlier run") == 4
     # system time beside the paper's figures
