@@ -1,6 +1,6 @@
-"""Checkpoint plumbing shared by the completion and stereo models: safe loading of a file, plain-data
-conversion of configs, picking and validating the state dict, and a one-line account of weights that do not
-fit a model."""
+"""Checkpoint plumbing shared by the completion and stereo models: safe loading and byte-reproducible atomic
+saving of a file, plain-data conversion of configs, picking and validating the state dict, and a one-line account
+of weights that do not fit a model."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from typing import Any
 import torch
 
 from sempnbv_cli.errors import InputError
+from sempnbv_cli.io.atomic import atomic_path
 
 
 def require_state_dict(sd: Any, data: Any, source: str, expected: str) -> dict[str, torch.Tensor]:
@@ -49,6 +50,15 @@ def plain(obj: Any) -> Any:
     if hasattr(obj, "item") and not isinstance(obj, torch.Tensor):
         return obj.item()
     return obj
+
+
+def torch_save(path: str | Path, obj: Any) -> Path:
+    """torch.save `obj` to `path` atomically, with the same bytes (and SHA-256) for the same content wherever it
+    is written. Saving through a file handle matters: given a path, torch names the zip's records after the file
+    name, here a random temporary one."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        torch.save(obj, f)
+    return Path(path)
 
 
 def torch_load(path: str | Path, map_location: str | torch.device = "cpu") -> Any:

@@ -22,9 +22,8 @@ import torch
 
 from sempnbv_cli import __version__
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.io.atomic import atomic_path
 from sempnbv_cli.models.stereo.config import IGEVConfig
-from sempnbv_cli.models.weights import mismatch_message, require_state_dict, torch_load
+from sempnbv_cli.models.weights import mismatch_message, require_state_dict, torch_load, torch_save
 
 FORMAT = "sempnbv.stereo_checkpoint"
 FORMAT_VERSION = 1
@@ -56,11 +55,7 @@ def model_config_from_plain(data: Any, source: str = "checkpoint") -> IGEVConfig
 def save_checkpoint(path: str | Path, payload: dict) -> Path:
     """Write `payload` (our format; `format`, `format_version`, `package_version` are added) atomically."""
     data = {"format": FORMAT, "format_version": FORMAT_VERSION, "package_version": __version__, **payload}
-    # through a file handle: torch names the zip's records after a path's file name, here a random temporary
-    # one, so saving by path would give different bytes (and SHA-256) for the same weights
-    with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        torch.save(data, f)
-    return Path(path)
+    return torch_save(path, data)
 
 
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:
