@@ -328,7 +328,11 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
         ax.set_xlabel("image (iteration)")
         ax.set_ylabel(f"efficiency {s}: new voxels / plant pixels")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        else:
+            ax.text(0.5, 0.5, "no even:11 or NBV planner with ground-truth depth in these runs", ha="center",
+                    va="center", transform=ax.transAxes, fontsize=8)
     figures.append(_save(fig, out / "fig6_even_space.png"))
     what = "observed points relative to even-space-8 (paired per plant and seed)" if relative else "GT coverage"
     span = f"{min(xs):.0f}" if min(xs) == max(xs) else f"{min(xs):.0f}–{max(xs):.0f}"
