@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 import os
 import platform
 import subprocess
@@ -117,7 +118,31 @@ class RunRecord:
             "outputs": self.outputs,
             **extra,
         }
+        path = self.out_dir / ("manifest.json" if self.name is None else f"{self.name}.manifest.json")
+        earlier = _earlier_runs(path)
+        if earlier:
+            manifest["earlier_runs"] = earlier
         if self.name is not None:
             manifest["config"] = self.config
-            return write_json(self.out_dir / f"{self.name}.manifest.json", manifest)
-        return write_json(self.out_dir / "manifest.json", manifest)
+        return write_json(path, manifest)
+
+
+#: What a manifest keeps of each earlier invocation in the same folder (a resumed stage), newest last.
+EARLIER_KEYS = ("started", "finished", "commit", "version", "command", "machine", "computed", "skipped")
+#: At most this many earlier invocations are kept.
+MAX_EARLIER_RUNS = 20
+
+
+def _earlier_runs(path: Path) -> list[dict[str, Any]]:
+    """The invocations recorded by the manifest at `path` (a stage resumed in the same folder), so that the new
+    manifest still says when, where and by which commit the work was first done; [] if there is none (an
+    unreadable file is not an error: it is replaced)."""
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return []
+    if not isinstance(old, dict):
+        return []
+    runs = [r for r in old.get("earlier_runs", []) if isinstance(r, dict)]
+    runs.append({k: old[k] for k in EARLIER_KEYS if k in old})
+    return runs[-MAX_EARLIER_RUNS:]

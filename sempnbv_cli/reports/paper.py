@@ -140,6 +140,10 @@ def _provenance(inputs: Sequence[ReportInput]) -> str:
                  f"- seed {m.get('seed', '–')}; started {m.get('started', '–')}, finished {m.get('finished', '–')}"]
         if m.get("command"):
             lines.append("- command: `" + " ".join(str(c) for c in m["command"]).replace("`", "'") + "`")
+        for r in m.get("earlier_runs") or []:
+            done = f"; {r['computed']} computed, {r['skipped']} done before" if "computed" in r else ""
+            lines.append(f"- earlier invocation (resumed since): started {r.get('started', '–')}, finished "
+                         f"{r.get('finished', '–')}, commit `{r.get('commit') or 'not recorded'}`{done}")
         cfg = inp.folder / "resolved_config.yaml"
         text = cfg.read_text() if cfg.is_file() else (yaml.safe_dump(m["config"], sort_keys=False)
                                                       if isinstance(m.get("config"), dict) else None)

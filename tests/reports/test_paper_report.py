@@ -70,6 +70,7 @@ def test_report_has_every_section_and_the_evaluations_numbers(report_dir):
     prov = md.split("## Configurations and provenance")[1]
     assert "stage `completion_eval`" in prov and "stage `stereo_eval`" in prov
     assert prov.count("```yaml") == 2 and prov.count("no manifest.json") == 2   # the hand-made NBV runs
+    assert "earlier invocation" not in prov     # each evaluation ran once
     manifest = json.loads((report_dir / "manifest.json").read_text())
     assert manifest["machine"]["cpus"] >= 1 and "report.html" in " ".join(manifest["outputs"])
 
@@ -130,3 +131,14 @@ def test_every_figure_loads_in_headless_chromium(report_dir, tmp_path):
     n_img = len(re.findall(r"<img ", page))
     assert (int(m.group(1)), int(m.group(2))) == (n_img, n_img) and n_img >= 6
     assert int(m.group(3)) == page.count("<table>")
+
+
+def test_provenance_lists_the_earlier_invocations_of_a_resumed_stage(report_dir, tmp_path):
+    run = shutil.copytree(report_dir.parent / "eval_stereo", tmp_path / "eval_stereo")
+    m = json.loads((run / "manifest.json").read_text())
+    first = m | {"started": "2026-01-01T00:00:00+0000", "commit": "abc123", "computed": 3, "skipped": 0}
+    (run / "manifest.json").write_text(json.dumps(m | {"earlier_runs": [first]}))
+    _ok(runner.invoke(app, ["report", str(run), "--out", str(tmp_path / "r")]))
+    prov = (tmp_path / "r" / "report.md").read_text().split("## Configurations and provenance")[1]
+    assert "earlier invocation (resumed since): started 2026-01-01T00:00:00+0000" in prov
+    assert "commit `abc123`; 3 computed, 0 done before" in prov
