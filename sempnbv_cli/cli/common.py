@@ -53,3 +53,16 @@ def cache_dir(cache: Path | None, no_cache: bool) -> Path | None:
 def progress_bar() -> Progress:
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                     console=console, transient=False)
+
+
+@contextlib.contextmanager
+def training_progress() -> Iterator[Progress | None]:
+    """A progress bar in the process that reports (the only one, or rank 0 under torchrun); None in the other
+    ranks, which print nothing."""
+    from sempnbv_cli.training.distributed import launch_env
+
+    if not launch_env().is_main:
+        yield None
+        return
+    with progress_bar() as bar:
+        yield bar

@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
-from contextlib import nullcontext
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from sempnbv_cli.cli.common import ConfigOpt, SetOpt, console, out_console, progress_bar, user_errors
+from sempnbv_cli.cli.common import (
+    ConfigOpt,
+    SetOpt,
+    console,
+    out_console,
+    progress_bar,
+    training_progress,
+    user_errors,
+)
 from sempnbv_cli.config import load_stage_config
 from sempnbv_cli.config.stereo import StereoTrainConfig
 from sempnbv_cli.errors import InputError
@@ -75,14 +82,12 @@ def train_stereo(
         flags = {"model": model, "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed,
                  "threads": threads}
         cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, flags)
-        from sempnbv_cli.training.distributed import launch_env
         from sempnbv_cli.training.stereo import train_stereo as run
 
-        is_main = launch_env().is_main            # under torchrun only rank 0 reports
-        with progress_bar() if is_main else nullcontext() as bar:
+        with training_progress() as bar:
             res = run(cfg, data, out, device=device, resume=resume, init_from=init_from, stop_after=stop_after,
-                      progress=_train_hook(bar) if is_main else None)
-        if not is_main:
+                      progress=None if bar is None else _train_hook(bar))
+        if bar is None:    # another rank under torchrun: rank 0 reports
             return
         if res.best is not None and res.best_value is not None:
             out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at step {res.best_step})")
