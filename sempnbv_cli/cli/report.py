@@ -25,10 +25,10 @@ def report(
         from sempnbv_cli.io.manifest import RunRecord
         from sempnbv_cli.reports.paper import classify, write_paper_report
 
-        items = [classify(p) for p in inputs]
+        items = [classify(p) for p in inputs]      # a bad input fails here, before anything is written
         record = RunRecord(out, "report", {"report": {"inputs": [str(p) for p in inputs]}})
-        rep = write_paper_report(inputs, out)
-        for item in items:
+        rep = write_paper_report(items, out)
+        for item in rep.inputs:
             files = [item.metrics] if item.metrics else [item.folder / n for n in ("steps.csv", "episodes.csv",
                                                                                     "bounds.csv")]
             for f in files:

@@ -44,13 +44,16 @@ class ReportInput:
 class PaperReport:
     markdown: Path
     html: Path
+    inputs: list[ReportInput] = field(default_factory=list)
     figures: list[Path] = field(default_factory=list)
     sections: list[str] = field(default_factory=list)
 
 
-def classify(path: str | Path) -> ReportInput:
+def classify(path: str | Path | ReportInput) -> ReportInput:
     """An NBV run folder (steps.csv + episodes.csv), a completion evaluation (table1.json or its folder) or a
-    stereo evaluation (table2.json or its folder)."""
+    stereo evaluation (table2.json or its folder); an input classified before is returned as it is."""
+    if isinstance(path, ReportInput):
+        return path
     p = Path(path)
     if p.is_file():
         for kind, name in METRICS_FILE.items():
@@ -158,9 +161,8 @@ def _slug(title: str) -> str:
     return re.sub(r"[^\w\- ]", "", title.lower()).strip().replace(" ", "-")
 
 
-def build_markdown(inputs: Sequence[str | Path], out: str | Path) -> tuple[str, list[Path], list[str]]:
-    """The report's Markdown text, the figures written into `out`, and the section titles."""
-    items = [classify(p) for p in inputs]
+def build_markdown(items: Sequence[ReportInput], out: str | Path) -> tuple[str, list[Path], list[str]]:
+    """The report's Markdown text for the classified inputs, the figures written into `out`, the section titles."""
     if not items:
         raise InputError("report: give at least one input (NBV run folders, table1.json, table2.json)")
     out = Path(out)
@@ -257,10 +259,11 @@ def render_html(markdown_text: str, folder: str | Path, title: str = "SemP-NBV r
             f"<title>{html.escape(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n{body}</body>\n</html>\n")
 
 
-def write_paper_report(inputs: Sequence[str | Path], out: str | Path) -> PaperReport:
+def write_paper_report(inputs: Sequence[str | Path | ReportInput], out: str | Path) -> PaperReport:
     """Write report.md (+ PNGs) and the self-contained report.html into `out`."""
     out = Path(out)
-    text, figures, titles = build_markdown(inputs, out)
+    items = [classify(p) for p in inputs]
+    text, figures, titles = build_markdown(items, out)
     md_path = write_text(out / "report.md", text)
     html_path = write_text(out / "report.html", render_html(text, out))
-    return PaperReport(md_path, html_path, figures, titles)
+    return PaperReport(md_path, html_path, items, figures, titles)
