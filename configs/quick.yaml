@@ -25,10 +25,12 @@ dataset:
   stereo:
     pairs_per_scene: 12
 completion_train:
-  # tiny AdaPoinTr (1.96 M parameters, 448 queries × 32 points + the input) from scratch in ≤ 30 min
-  # (reference/completion.md §8): 1,368 train pairs / 8 = 171 steps × ≈ 1.5 s (one thread, Chamfer on 8,192
-  # points) ≈ 4.5 min per epoch with validation on 100 val pairs. One thread: on 2 shared cores a 2-thread run
-  # collapsed to < 1/3 of its speed when another job held a core. Cosine with a higher lr than the paper's.
+  # tiny AdaPoinTr (1.79 M parameters, 256 queries × 4 points + the input) from scratch in ≤ 30 min
+  # (reference/completion.md §8): 1,368 train pairs / 8 = 171 steps × ≈ 1.4 s (one thread, Chamfer on all
+  # 16,384 points) ≈ 4 min per epoch with validation on 100 val pairs. One thread: on 2 shared cores a 2-thread
+  # run collapsed to < 1/3 of its speed when another job held a core. Cosine with a higher lr than the paper's.
+  # Pilots (val CD-l1 on 60 pairs after 6 epochs): Chamfer on 8,192 random points 4.71, on all points 4.60;
+  # 8 epochs instead of 6 (8,192 points) 4.77 at epoch 7.
   model: tiny
   epochs: 6
   batch_size: 8
@@ -42,7 +44,7 @@ completion_train:
   val_max_pairs: 100
   threads: 1
   seed: 0
-  chamfer_subsample: 8192
+  chamfer_subsample: null
 nbv:
   # `make demo` (even:11, whole and semp on the 12 test plants, one seed) takes ≈ 7–11 CPU-minutes, ≈ 4–6 min
   # on 2 free cores (bench/results/nbv.json: per plant ≈ 4 s set-up + 1 s even-8 + 18 s WholeNBV-8 + 31 s

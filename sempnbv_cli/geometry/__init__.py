@@ -1,7 +1,7 @@
 """Plain data types (LabeledMesh, LabeledPoints) and point-cloud / mesh operations."""
 
 from sempnbv_cli.geometry.backproject import backproject_depth, project_points
-from sempnbv_cli.geometry.chamfer import chamfer_l1, chamfer_l1_loss, chamfer_l2, f_score
+from sempnbv_cli.geometry.chamfer import chamfer_l1, chamfer_l1_loss, chamfer_l2, directed_l1, f_score
 from sempnbv_cli.geometry.fps import farthest_point_sampling
 from sempnbv_cli.geometry.ground import ground_plane_mesh
 from sempnbv_cli.geometry.hpr import hidden_point_removal
@@ -39,6 +39,6 @@ __all__ = [
     "ground_plane_mesh", "interpolate_upsample_xyz", "project_points", "resample_to_n", "sample_surface",
     "sample_surface_density", "select_instance", "select_points", "select_semantic", "unique_voxel_keys",
     "upsample_points", "voxel_downsample", "voxel_indices", "voxel_keys",
-    "chamfer_l1", "chamfer_l1_loss", "chamfer_l2", "f_score",
+    "chamfer_l1", "chamfer_l1_loss", "chamfer_l2", "directed_l1", "f_score",
     "hidden_point_removal",
 ]

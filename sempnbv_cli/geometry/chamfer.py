@@ -32,7 +32,8 @@ from scipy.spatial import cKDTree
 if TYPE_CHECKING:
     import torch
 
-__all__ = ["SQRT_EPS_M2", "chamfer_l1", "chamfer_l1_loss", "chamfer_l2", "f_score", "nearest_neighbor_indices"]
+__all__ = ["SQRT_EPS_M2", "chamfer_l1", "chamfer_l1_loss", "chamfer_l2", "directed_l1", "f_score",
+           "nearest_neighbor_indices"]
 
 SQRT_EPS_M2 = 1e-12
 """ε added inside every differentiable square root, m²."""
@@ -131,6 +132,16 @@ def chamfer_l1(a, b, *, ignore_zeros: bool = False) -> float | torch.Tensor:
         d_ab, d_ba = _matched_sq_dists(a[None], b[None])
         return ((d_ab + SQRT_EPS_M2).sqrt().mean() + (d_ba + SQRT_EPS_M2).sqrt().mean()) * 500.0
     return float((_kdtree_nn(a, b)[0].mean() + _kdtree_nn(b, a)[0].mean()) * 500.0)
+
+
+def directed_l1(pred, gt, *, ignore_zeros: bool = False) -> tuple[float, float]:
+    """The two halves of CD-l1 for NumPy clouds pred (N,3) and gt (M,3) in metres, each × 1000 (mm):
+    (accuracy = mean distance from a predicted point to gt, completeness = mean distance from a gt point to
+    the prediction); CD-l1 is their mean. They tell a cloud with misplaced points from one with holes."""
+    a, b = _prepared_pair(pred, gt, ignore_zeros)
+    if _is_tensor(a):
+        raise TypeError("directed_l1 takes NumPy clouds")
+    return float(_kdtree_nn(a, b)[0].mean() * 1000.0), float(_kdtree_nn(b, a)[0].mean() * 1000.0)
 
 
 def chamfer_l2(a, b, *, ignore_zeros: bool = False) -> float | torch.Tensor:

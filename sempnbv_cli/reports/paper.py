@@ -81,8 +81,8 @@ def _read_json(path: Path) -> dict:
 
 
 def _demote(md: str) -> str:
-    """A stage's own Markdown table file starts with `# Title`; in the report it is a `## ` section."""
-    return re.sub(r"^# ", "## ", md, count=1)
+    """A stage's own Markdown table file starts with `# Title`; in the report every heading goes one level down."""
+    return re.sub(r"^(#+) ", r"#\1 ", md, flags=re.MULTILINE)
 
 
 def _completion_section(inp: ReportInput, out: Path, figures: list[Path], index: int) -> str:

@@ -234,6 +234,14 @@ def _train_completion(cfg: CompletionTrainConfig, data: Path, out: Path, dev: to
     if ckpt is not None:
         _check_resume(ckpt, cfg, last_path)
         mcfg = model_config_from_plain(ckpt["model_config"], str(last_path))
+        expected = model_config if model_config is not None else COMPLETION_CONFIGS[cfg.model]
+        changed = [f.name for f in dataclasses.fields(mcfg) if getattr(mcfg, f.name) != getattr(expected, f.name)]
+        if changed:
+            # e.g. a run folder left by an older version whose `tiny` had other sizes: resuming would quietly
+            # finish (or export) that older model
+            raise ConfigError(f"{last_path}: --resume: the run's {cfg.model!r} model differs from this version's "
+                              f"in {', '.join(changed)}; finish it with the version that started it, or choose "
+                              "another --out")
     else:
         mcfg = model_config if model_config is not None else COMPLETION_CONFIGS[cfg.model]
 

@@ -7,7 +7,8 @@ CD-l1 ×1000 and CD-l2 ×1000 (PoinTr scaling, `sempnbv_cli.geometry`). Per clas
 
 Row sets: `combined` (one model evaluated on every class), `individual` (one model per class, each on its own
 class), `baseline` (model-free: partial 0 upsampled to the GT's point count by the linear-interpolation
-upsampler `interpolate_upsample_xyz`, the one that builds the complete clouds), and `paper` (Table I).
+upsampler `interpolate_upsample_xyz`, the one that builds the complete clouds), `input` (partial 0 as it is,
+shown in the table of CD-l1's two halves), and `paper` (Table I).
 """
 
 from __future__ import annotations
@@ -18,13 +19,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from sempnbv_cli.datasets.torch_completion import BASELINE_STREAM, CompletionH5Dataset, sample_rng
+from sempnbv_cli.datasets.torch_completion import BASELINE_STREAM, N_INPUT, CompletionH5Dataset, sample_rng
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import write_json, write_text
 
 #: Table I row order.
 CLASS_ORDER = ("whole", "leaf", "stem", "flower")
 METRICS = ("f_score", "cd_l1", "cd_l2")
+#: The two halves of CD-l1 (mm): accuracy (prediction → GT) and completeness (GT → prediction).
+DIRECTED = ("accuracy_mm", "completeness_mm")
 #: SemP-NBV Table I: (F-Score, CD-l1 ×1000, CD-l2 ×1000) per class, metres.
 PAPER_TABLE_I = {
     "combined": {"whole": (0.965, 2.568, 0.041), "leaf": (0.975, 2.243, 0.033),
@@ -36,25 +39,36 @@ Progress = Callable[..., None]
 
 
 def pair_metrics(pred: np.ndarray, gt: np.ndarray) -> dict[str, float]:
-    """F-Score@0.01, CD-l1 ×1000, CD-l2 ×1000 of pred (P,3) against gt (M,3), metres; the Chamfer values
-    with PoinTr's batch-1 `ignore_zeros` (points summing to exactly 0 dropped), as upstream `Metrics`."""
-    from sempnbv_cli.geometry.chamfer import chamfer_l1, chamfer_l2, f_score
+    """F-Score@0.01, CD-l1 ×1000, CD-l2 ×1000 of pred (P,3) against gt (M,3), metres, and CD-l1's two halves
+    (`DIRECTED`, mm); the Chamfer values with PoinTr's batch-1 `ignore_zeros` (points summing to exactly 0
+    dropped), as upstream `Metrics`."""
+    from sempnbv_cli.geometry.chamfer import chamfer_l1, chamfer_l2, directed_l1, f_score
 
+    accuracy, completeness = directed_l1(pred, gt, ignore_zeros=True)
     return {"f_score": float(f_score(pred, gt)), "cd_l1": float(chamfer_l1(pred, gt, ignore_zeros=True)),
-            "cd_l2": float(chamfer_l2(pred, gt, ignore_zeros=True))}
+            "cd_l2": float(chamfer_l2(pred, gt, ignore_zeros=True)),
+            "accuracy_mm": accuracy, "completeness_mm": completeness}
 
 
 def _mean_rows(per_pair: list[dict]) -> dict[str, dict]:
     """Per-class means (+ n) and, with several classes, 'overall' (unweighted mean over classes)."""
     rows: dict[str, dict] = {}
+    keys = [m for m in METRICS + DIRECTED if per_pair and m in per_pair[0]]
     for cls in CLASS_ORDER:
         sel = [p for p in per_pair if p["class"] == cls]
         if sel:
-            rows[cls] = {m: float(np.mean([p[m] for p in sel])) for m in METRICS} | {"n": len(sel)}
+            rows[cls] = {m: float(np.mean([p[m] for p in sel])) for m in keys} | {"n": len(sel)}
     if len(rows) > 1:
-        rows["overall"] = {m: float(np.mean([r[m] for r in rows.values()])) for m in METRICS} | {
+        rows["overall"] = {m: float(np.mean([r[m] for r in rows.values()])) for m in keys} | {
             "n": sum(r["n"] for r in rows.values())}
     return rows
+
+
+def dense_layout(model: torch.nn.Module) -> dict[str, int]:
+    """What the dense output of `model` is made of for a 2,048-point input: rebuilt points and input points."""
+    c = model.config
+    copies = (c.input_points or N_INPUT) if c.include_input else 0
+    return {"rebuilt_points": int(c.num_points), "input_points": int(copies)}
 
 
 def evaluate_model(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.device,
@@ -72,17 +86,20 @@ def evaluate_model(model: torch.nn.Module, ds: CompletionH5Dataset, device: torc
     return out
 
 
-def evaluate_baseline(ds: CompletionH5Dataset, seed: int, progress: Progress | None = None) -> list[dict]:
+def evaluate_baseline(ds: CompletionH5Dataset, seed: int, progress: Progress | None = None,
+                      upsample: bool = True) -> list[dict]:
     """Per-pair metrics of the trivial baseline: partial 0 grown to the GT's point count by
-    `interpolate_upsample_xyz` (no model)."""
+    `interpolate_upsample_xyz` (no model); `upsample=False`: partial 0 as it is (what repeating it gives)."""
     from sempnbv_cli.geometry import interpolate_upsample_xyz
 
     out = []
     for i in range(len(ds)):
         complete, _, _ = ds.read(i)
         partial = ds.raw_partial(i)
-        rng = sample_rng(seed, BASELINE_STREAM, ds.rows[i])
-        pred, _ = interpolate_upsample_xyz(partial, max(len(complete), len(partial)), rng)
+        pred = partial
+        if upsample:
+            rng = sample_rng(seed, BASELINE_STREAM, ds.rows[i])
+            pred, _ = interpolate_upsample_xyz(partial, max(len(complete), len(partial)), rng)
         out.append({"row": ds.rows[i], "class": ds.classes[i]} | pair_metrics(pred, np.asarray(complete)))
         if progress is not None:
             progress("pair")
@@ -129,7 +146,7 @@ def evaluate_completion(data: str | Path, combined: str | Path | None = None,
     present = [c for c in CLASS_ORDER if c in set(full.classes)]
     per_class = {c: dataset((c,)) for c in individual if c in present}
     total = (len(full) if combined is not None else 0) + sum(len(d) for d in per_class.values()) + (
-        len(full) if baseline else 0)
+        2 * len(full) if baseline else 0)
     if progress is not None:
         progress("start", total=total)
     result: dict = {"split": split, "data": str(data), "classes": present,
@@ -144,18 +161,20 @@ def evaluate_completion(data: str | Path, combined: str | Path | None = None,
             pairs = evaluate_model(comp.model, full, dev, progress)
             result["rows"]["combined"], result["per_pair"]["combined"] = _mean_rows(pairs), pairs
             result["checkpoints"]["combined"] = {"path": str(combined), "model": comp.name,
-                                                 "epoch": comp.metadata.get("epoch")}
+                                                 "epoch": comp.metadata.get("epoch")} | dense_layout(comp.model)
         if per_class:
             pairs = []
             for cls, ds in per_class.items():
                 comp = Completer.from_checkpoint(individual[cls], dev, threads=None)
                 pairs += evaluate_model(comp.model, ds, dev, progress)
                 result["checkpoints"][cls] = {"path": str(individual[cls]), "model": comp.name,
-                                              "epoch": comp.metadata.get("epoch")}
+                                              "epoch": comp.metadata.get("epoch")} | dense_layout(comp.model)
             result["rows"]["individual"], result["per_pair"]["individual"] = _mean_rows(pairs), pairs
         if baseline:
             pairs = evaluate_baseline(full, seed, progress)
             result["rows"]["baseline"], result["per_pair"]["baseline"] = _mean_rows(pairs), pairs
+            pairs = evaluate_baseline(full, seed, progress, upsample=False)
+            result["rows"]["input"], result["per_pair"]["input"] = _mean_rows(pairs), pairs
     return result
 
 
@@ -186,16 +205,43 @@ def table_markdown(result: dict) -> str:
     for c in classes:
         pc, pi = paper["combined"].get(c), paper["individual"].get(c)
         lines.append(f"| Paper (Table I) | {c.capitalize()} |  | " + " | ".join(_fmt(pc) + _fmt(pi)) + " |")
+    layout = next(iter(result.get("checkpoints", {}).values()), {})
+    made_of = ""
+    if layout.get("input_points"):
+        made_of = (f": {layout['rebuilt_points']:,} rebuilt points + the input repeated to "
+                   f"{layout['input_points']:,} points")
     notes = [
         "",
         f"Split `{result['split']}` of `{result['data']}`. {result['units']}.",
-        "Ours: dense output (16,384 points) for partial 0 upsampled to 2,048, against all GT points; per pair, "
-        "then the mean per class; Overall = unweighted mean over classes.",
+        f"Ours: dense output (16,384 points{made_of}) for partial 0 upsampled to 2,048, against all GT points; "
+        "per pair, then the mean per class; Overall = unweighted mean over classes.",
         "Trivial baseline: no model, partial 0 upsampled to the GT's point count by linear interpolation "
         "(the same in both column groups).",
         "Paper: SemP-NBV Table I (AdaPoinTr fine-tuned 600 epochs from PCN weights).",
     ]
-    return "# Completion: Table I\n\n" + head + "\n".join(lines) + "\n" + "\n".join(notes) + "\n"
+    return ("# Completion: Table I\n\n" + head + "\n".join(lines) + "\n" + "\n".join(notes) + "\n"
+            + _directed_markdown(rows, show))
+
+
+def _directed_markdown(rows: dict, show: list[str]) -> str:
+    """CD-l1's two halves per row set and class (absent from results written before they were recorded)."""
+    lines = []
+    for label, key in (("Ours (combined)", "combined"), ("Ours (individual)", "individual"),
+                       ("Trivial baseline", "baseline"), ("Input alone", "input")):
+        for c in show:
+            r = rows.get(key, {}).get(c)
+            if r is not None and all(m in r for m in DIRECTED):
+                lines.append(f"| {label} | {c.capitalize()} | {r['accuracy_mm']:.3f} | {r['completeness_mm']:.3f} "
+                             f"| {r['cd_l1']:.3f} |")
+    if not lines:
+        return ""
+    return ("\n## The two halves of CD-l1\n\n"
+            "| Rows | Class | Accuracy: prediction → GT, mm ↓ | Completeness: GT → prediction, mm ↓ | CD-l1 ↓ |\n"
+            "|---|---|---|---|---|\n" + "\n".join(lines) + "\n\n"
+            "CD-l1 is the mean of the two. Accuracy grows with misplaced points, completeness with holes: the "
+            "baseline is accurate but incomplete (the unseen side is missing); a completion model trades some "
+            "accuracy for completeness. Input alone: partial 0 as it is, neither upsampled nor completed (what a "
+            "model whose output repeats the input starts from: the difference is what its rebuilt points add).\n")
 
 
 def write_table(result: dict, out_dir: str | Path) -> tuple[Path, Path]:

@@ -12,6 +12,8 @@ from sempnbv_cli.io.hdf5 import COMPLETION, decode, open_dataset
 
 #: Points drawn per cloud (a random subset; scatter plots of 16,384 points per panel are slow and no clearer).
 DRAW_POINTS = 4000
+#: Colour of the points the network rebuilt.
+PREDICTED = "#1b7837"
 
 
 def pick_pairs(data: str | Path, split: str = "test", cls: str = "whole") -> list[tuple[str, int]]:
@@ -30,8 +32,9 @@ def pick_pairs(data: str | Path, split: str = "test", cls: str = "whole") -> lis
 
 def prediction_figure(completer, data: str | Path, out: str | Path, split: str = "test", cls: str = "whole",
                       seed: int = 0) -> Path | None:
-    """A PNG with one row per species: partial 0 (the model input), the prediction, the ground truth, all in
-    the dataset frame at the same scale, side view. None when the split has no `cls` pairs."""
+    """A PNG with one row per species: partial 0 (the model input), the prediction (rebuilt points green, the
+    input part of the output grey), the ground truth, all in the dataset frame at the same scale, side view.
+    None when the split has no `cls` pairs."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -48,12 +51,21 @@ def prediction_figure(completer, data: str | Path, out: str | Path, split: str =
             n = int(g["partial_count"][row][0])
             partial, gt = g["partial"][row][0][:n], g["complete"][row]
             pred = completer.predict(partial)
+            k = min(completer.rebuilt_points, len(pred))
+            if k < len(pred):
+                # the rest of the prediction repeats the input: draw the input once, grey, under the rebuilt points
+                shown = np.concatenate([partial, pred[:k]])
+                shown_colours = np.array(["#999999"] * n + [PREDICTED] * k)
+                label = f"prediction ({k:,} rebuilt, green, + input)"
+            else:
+                shown, shown_colours, label = pred, np.array([PREDICTED] * len(pred)), f"prediction ({len(pred):,})"
             lo, hi = gt.min(axis=0), gt.max(axis=0)
-            for c, (xyz, name, colour) in enumerate([(partial, f"input ({n} pts)", "#555555"),
-                                                     (pred, f"prediction ({len(pred)})", "#1b7837"),
-                                                     (gt, f"ground truth ({len(gt)})", "#2166ac")]):
+            panels = [(partial, f"input ({n} pts)", np.array(["#555555"] * n)), (shown, label, shown_colours),
+                      (gt, f"ground truth ({len(gt):,})", np.array(["#2166ac"] * len(gt)))]
+            for c, (xyz, name, colour) in enumerate(panels):
                 if len(xyz) > DRAW_POINTS:
-                    xyz = xyz[rng.choice(len(xyz), DRAW_POINTS, replace=False)]
+                    keep = np.sort(rng.choice(len(xyz), DRAW_POINTS, replace=False))
+                    xyz, colour = xyz[keep], colour[keep]
                 cloud_panel(fig, (len(pairs), 3, 3 * r + c + 1), xyz, colour, lo, hi,
                             f"{species}: {name}" if c == 0 else name, elev=20.0, point_size=0.4, fontsize=8)
     fig.tight_layout()

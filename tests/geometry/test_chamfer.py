@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from sempnbv_cli.geometry import chamfer_l1, chamfer_l1_loss, chamfer_l2, f_score
+from sempnbv_cli.geometry import chamfer_l1, chamfer_l1_loss, chamfer_l2, directed_l1, f_score
 from sempnbv_cli.geometry.chamfer import nearest_neighbor_indices
 
 torch.set_num_threads(1)
@@ -42,6 +42,18 @@ def test_numpy_metrics_equal_brute_force(seed):
     assert 0.0 < f < 1.0                                  # the threshold actually separates points here
     assert f_score(a, b) == pytest.approx(f, rel=1e-5)
     assert f_score(a, b, threshold=0.05) == pytest.approx(_brute_metrics(a, b, 0.05)[2], rel=1e-5)
+
+
+def test_directed_halves_equal_brute_force_and_average_to_cd_l1():
+    a, b = _clouds(seed=4)
+    dab, dba = _brute_sq_dists(a, b)
+    acc, comp = directed_l1(a, b)
+    assert acc == pytest.approx(np.sqrt(dab).mean() * 1000, rel=1e-6)
+    assert comp == pytest.approx(np.sqrt(dba).mean() * 1000, rel=1e-6)
+    assert (acc + comp) / 2 == pytest.approx(chamfer_l1(a, b), rel=1e-9)
+    assert directed_l1(b, a) == pytest.approx((comp, acc), rel=1e-9)       # swapping the clouds swaps the halves
+    with pytest.raises(TypeError, match="NumPy"):
+        directed_l1(torch.tensor(a), b)
 
 
 def test_torch_metrics_equal_brute_force_and_keep_dtype():

@@ -113,12 +113,13 @@ def test_train_completion_on_two_processes_takes_the_step_of_one(tmp_path):
     assert torch.allclose(gb, ga, rtol=1e-3, atol=1e-4 * float(ga.abs().max()))
     for k in ("train_total", "train_dense", "train_coarse", "train_denoise"):
         assert _close(a["metrics"][k], b["metrics"][k], 1e-5), k
-    assert _close(a["metrics"]["val_cd_l1"], b["metrics"]["val_cd_l1"], 1e-4)
     # weights after the step: Adam's update is ≈ lr · sign(gradient), so only the entries with a gradient at
     # float-noise level (e.g. the bias before the head BatchNorm, exactly 0 in theory) may differ by ~lr
     wa = torch.cat([v.flatten() for k, v in a["model_state"].items() if v.is_floating_point()])
     wb = torch.cat([v.flatten() for k, v in b["model_state"].items() if v.is_floating_point()])
     assert float(((wa - wb).abs() > cfg.lr / 50).float().mean()) < 5e-3
+    # so the validation after the step agrees to those few lr-sized differences (measured: 3e-4 relative)
+    assert _close(a["metrics"]["val_cd_l1"], b["metrics"]["val_cd_l1"], 1e-3)
 
 
 def test_train_stereo_on_two_processes_resumes_and_matches_one(tmp_path):

@@ -9,6 +9,7 @@ from synth_completion import write_synthetic
 from typer.testing import CliRunner
 
 from sempnbv_cli.cli.app import app
+from sempnbv_cli.datasets.torch_completion import CompletionH5Dataset
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.models.completion.checkpoint import load_checkpoint, save_checkpoint
 from sempnbv_cli.models.weights import plain
@@ -46,7 +47,7 @@ def test_table_has_every_present_class_the_baseline_and_the_paper(data, tmp_path
     res = evaluate_completion(data, comb, {"leaf": leaf}, split="test", max_pairs=1)
     assert res["classes"] == ["whole", "leaf", "stem", "flower"]
     rows = res["rows"]
-    assert set(rows) == {"combined", "individual", "baseline"}
+    assert set(rows) == {"combined", "individual", "baseline", "input"}
     assert set(rows["combined"]) == {"whole", "leaf", "stem", "flower", "overall"}
     assert set(rows["individual"]) == {"leaf"}                   # only the classes with a model
     for r in (rows["combined"], rows["baseline"]):
@@ -65,12 +66,31 @@ def test_table_has_every_present_class_the_baseline_and_the_paper(data, tmp_path
         assert needle in text, needle
     line = next(x for x in text.splitlines() if x.startswith("| Ours | Whole"))
     assert line.count("—") == 3                                  # no individual whole model
+    whole = rows["baseline"]["whole"]
+    assert whole["cd_l1"] == pytest.approx((whole["accuracy_mm"] + whole["completeness_mm"]) / 2)
+    assert (f"| Trivial baseline | Whole | {whole['accuracy_mm']:.3f} | {whole['completeness_mm']:.3f} | "
+            f"{whole['cd_l1']:.3f} |") in text
+    # input alone: partial 0 as stored; the baseline keeps those points and adds more, so it is no less complete
+    ds = CompletionH5Dataset(data, "test", train=False, max_pairs=None)
+    first = res["per_pair"]["input"][0]
+    k = ds.rows.index(first["row"])
+    assert first["cd_l1"] == pytest.approx(pair_metrics(ds.raw_partial(k), ds.read(k)[0])["cd_l1"], rel=1e-9)
+    for b, i in zip(res["per_pair"]["baseline"], res["per_pair"]["input"]):
+        assert b["row"] == i["row"] and b["completeness_mm"] <= i["completeness_mm"] + 1e-9
+    assert "| Input alone | Whole |" in text
+    layout = res["checkpoints"]["combined"]
+    assert layout["rebuilt_points"] + layout["input_points"] == 16384            # what the dense output holds
+    assert f"{layout['rebuilt_points']:,} rebuilt points" in text
 
 
 def test_pair_metrics_scale_and_errors(data, tmp_path):
     gt = np.random.default_rng(0).uniform(-0.05, 0.05, (4096, 3))
     m = pair_metrics(gt + [0.002, 0, 0], gt)
     assert m["f_score"] == 1.0 and m["cd_l1"] == pytest.approx(2.0, rel=0.05)
+    # half the GT only: every predicted point lies on GT (accuracy 0), the other half is missing
+    half = pair_metrics(gt[gt[:, 0] < 0], gt)
+    assert half["accuracy_mm"] == 0.0 and half["completeness_mm"] > 5.0
+    assert half["cd_l1"] == pytest.approx((half["accuracy_mm"] + half["completeness_mm"]) / 2)
     with pytest.raises(InputError, match="--ckpt"):
         evaluate_completion(data)
     with pytest.raises(InputError, match="class must be"):
@@ -90,6 +110,7 @@ def test_table_markdown_without_a_combined_model():
     text = table_markdown(res)
     assert "| Ours | Stem | 2 | — | — | — | 0.500 | 3.000 | 0.100 |" in text
     assert "| Trivial baseline |" not in text and "| Overall |" not in text
+    assert "halves of CD-l1" not in text                           # rows written without the directed terms
 
 
 def test_cli_train_then_eval(data, tmp_path):

@@ -92,6 +92,11 @@ def test_rerun_and_resume_errors(one_epoch, data, tmp_path):
         train_completion(CompletionTrainConfig(epochs=1, **FAST), data, out)
     with pytest.raises(ConfigError, match="lr"):
         train_completion(CompletionTrainConfig(epochs=2, **(FAST | {"lr": 1e-3})), data, out, resume=True)
+    from sempnbv_cli.models.completion import COMPLETION_CONFIGS
+
+    other = COMPLETION_CONFIGS["tiny"].replace(input_points=4096)
+    with pytest.raises(ConfigError, match="'tiny' model differs from this version's in input_points"):
+        train_completion(CompletionTrainConfig(epochs=2, **FAST), data, out, resume=True, model_config=other)
     with pytest.raises(InputError, match="nothing to resume"):
         train_completion(CompletionTrainConfig(epochs=1, **FAST), data, tmp_path / "new", resume=True)
     done = train_completion(CompletionTrainConfig(epochs=1, **FAST), data, out, resume=True)

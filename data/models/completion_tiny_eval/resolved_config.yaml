@@ -13,7 +13,7 @@ completion_train:
   threads: 1
   workers: 0
   seed: 0
-  chamfer_subsample: 8192
+  chamfer_subsample: null
   mirror: true
   classes:
   - whole

@@ -39,7 +39,7 @@ MAX_INPUT_POINTS = 2000
 
 class Completer:
     """Point-cloud completion for the planners: world-frame partial cloud (N,3) m → dense cloud (P,3) m,
-    P = the model's num_points (16,384 for `tiny` and `paper`).
+    P = 16,384 for `tiny` and `paper` (the model's num_points, plus its input points with `include_input`).
 
     Eval mode, no gradients, `threads` torch threads during a call (1 by default: fastest on shared cores).
     Deterministic: the upsampling to 2,048 uses a fresh numpy Generator seeded with `seed` on every call."""
@@ -79,6 +79,12 @@ class Completer:
             load_weights(net, extract_state_dict(data, str(path)), str(path))
         meta["path"] = str(path)
         return cls(net, dev, threads=threads, name=name, metadata=meta, **kwargs)
+
+    @property
+    def rebuilt_points(self) -> int:
+        """Leading rows of every prediction that the network rebuilt; with the model's `include_input` the rows
+        after them are the (centred, upsampled) input points, repeated to `input_points`."""
+        return int(self.model.config.num_points)
 
     def preprocess(self, points_xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N,3) world-frame points → (model input (2048,3) float32 centred, centre (3,) float64 m).

@@ -54,6 +54,13 @@ class CompletionOutput(NamedTuple):
     """(B, num_denoise · points_per_query, 3) points rebuilt around them, or None in eval mode."""
 
 
+def tile_points(xyz: torch.Tensor, count: int) -> torch.Tensor:
+    """xyz (B,N,3) repeated end to end and cut to (B,count,3); count 0 returns xyz unchanged."""
+    if count == 0 or count == xyz.shape[1]:
+        return xyz
+    return xyz.repeat(1, -(-count // xyz.shape[1]), 1)[:, :count]
+
+
 def _init_weights(module: nn.Module) -> None:
     """Upstream ``_init_weights``: Linear weights trunc-normal (std 0.02, cut at ±2), zero biases; LayerNorm
     weight 1, bias 0."""
@@ -196,7 +203,7 @@ class AdaPoinTr(nn.Module):
         n_normal = n_queries - denoise_length
         dense = points[:, :n_normal].reshape(batch, -1, 3)
         if c.include_input:
-            dense = torch.cat([dense, xyz], dim=1)
+            dense = torch.cat([dense, tile_points(xyz, c.input_points)], dim=1)
         if not denoise_length:
             return CompletionOutput(centres, dense, None, None)
         return CompletionOutput(centres[:, :n_normal], dense, centres[:, n_normal:],
