@@ -67,8 +67,8 @@ def _mean_rows(per_pair: list[dict]) -> dict[str, dict]:
 def dense_layout(model: torch.nn.Module) -> dict[str, int]:
     """What the dense output of `model` is made of for a 2,048-point input: rebuilt points and input points."""
     c = model.config
-    copies = (c.input_points or N_INPUT) if c.include_input else 0
-    return {"rebuilt_points": int(c.num_points), "input_points": int(copies)}
+    n_input = (c.input_points or N_INPUT) if c.include_input else 0
+    return {"rebuilt_points": int(c.num_points), "input_points": int(n_input)}
 
 
 def evaluate_model(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.device,
