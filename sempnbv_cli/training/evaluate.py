@@ -42,10 +42,11 @@ def pair_metrics(pred: np.ndarray, gt: np.ndarray) -> dict[str, float]:
     """F-Score@0.01, CD-l1 ×1000, CD-l2 ×1000 of pred (P,3) against gt (M,3), metres, and CD-l1's two halves
     (`DIRECTED`, mm); the Chamfer values with PoinTr's batch-1 `ignore_zeros` (points summing to exactly 0
     dropped), as upstream `Metrics`."""
-    from sempnbv_cli.geometry.chamfer import chamfer_l1, chamfer_l2, directed_l1, f_score
+    from sempnbv_cli.geometry.chamfer import chamfer_l2, directed_l1, f_score
 
+    # CD-l1 is the mean of its two halves: one pair of nearest-neighbour searches serves both
     accuracy, completeness = directed_l1(pred, gt, ignore_zeros=True)
-    return {"f_score": float(f_score(pred, gt)), "cd_l1": float(chamfer_l1(pred, gt, ignore_zeros=True)),
+    return {"f_score": float(f_score(pred, gt)), "cd_l1": 0.5 * (accuracy + completeness),
             "cd_l2": float(chamfer_l2(pred, gt, ignore_zeros=True)),
             "accuracy_mm": accuracy, "completeness_mm": completeness}
 
@@ -67,8 +68,7 @@ def _mean_rows(per_pair: list[dict]) -> dict[str, dict]:
 def dense_layout(model: torch.nn.Module) -> dict[str, int]:
     """What the dense output of `model` is made of for a 2,048-point input: rebuilt points and input points."""
     c = model.config
-    n_input = (c.input_points or N_INPUT) if c.include_input else 0
-    return {"rebuilt_points": int(c.num_points), "input_points": int(n_input)}
+    return {"rebuilt_points": int(c.num_points), "input_points": int(c.kept_input_points(N_INPUT))}
 
 
 def evaluate_model(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.device,

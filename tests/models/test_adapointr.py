@@ -289,7 +289,9 @@ def test_input_points_repeats_the_input_end_to_end(count):
     x = _cloud(2, n=300, seed=10)
     with torch.no_grad():
         dense = model(x).dense
-    assert dense.shape == (2, 256 + count, 3)
+    assert dense.shape == (2, 256 + count, 3) and small.kept_input_points(300) == count
+    assert small.replace(input_points=0).kept_input_points(300) == 300
+    assert small.replace(include_input=False).kept_input_points(300) == 0
     tail = dense[:, 256:]
     for k in range(count):
         assert torch.equal(tail[:, k], x[:, k % 300])

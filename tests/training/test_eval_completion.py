@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 from sempnbv_cli.cli.app import app
 from sempnbv_cli.datasets.torch_completion import CompletionH5Dataset
 from sempnbv_cli.errors import InputError
+from sempnbv_cli.geometry import chamfer_l1
 from sempnbv_cli.models.completion.checkpoint import load_checkpoint, save_checkpoint
 from sempnbv_cli.models.weights import plain
 from sempnbv_cli.training.completion import build_model
@@ -91,6 +92,7 @@ def test_pair_metrics_scale_and_errors(data, tmp_path):
     half = pair_metrics(gt[gt[:, 0] < 0], gt)
     assert half["accuracy_mm"] == 0.0 and half["completeness_mm"] > 5.0
     assert half["cd_l1"] == pytest.approx((half["accuracy_mm"] + half["completeness_mm"]) / 2)
+    assert half["cd_l1"] == pytest.approx(chamfer_l1(gt[gt[:, 0] < 0], gt, ignore_zeros=True), rel=1e-12)
     with pytest.raises(InputError, match="--ckpt"):
         evaluate_completion(data)
     with pytest.raises(InputError, match="class must be"):

@@ -126,6 +126,13 @@ class AdaPoinTrConfig:
         """Points rebuilt around each query centre (upstream's ``factor``)."""
         return self.num_points // self.num_query
 
+    def kept_input_points(self, n_input: int) -> int:
+        """Input points the dense output carries for an n_input-point input: 0 without ``include_input``,
+        else ``input_points`` (0 there meaning the n_input points once)."""
+        if not self.include_input:
+            return 0
+        return self.input_points or n_input
+
     @property
     def fps_count(self) -> int:
         """Input points taken by the single FPS run whose prefixes serve every sampling step: grouper
