@@ -22,23 +22,9 @@ from sempnbv_cli.episodes.results import read_csv
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.eval.summary import equivalent_views, improvement_pct, mean_ci
 from sempnbv_cli.io.atomic import write_png, write_text
+from sempnbv_cli.paper_values import PAPER_EQUIVALENT_VIEWS, PAPER_SYSTEM_S, PAPER_TABLE3, PAPER_TABLE3_MEAN_PCT
 from sempnbv_cli.plants.library import SPECIES
 
-#: The paper's Table III: species id → (even-space points, WholeNBV points, improvement %) at 8 images.
-PAPER_TABLE3 = {
-    "amaryllis": (45280.8, 48509.3, 7.13), "boxwood": (108210.7, 136680.9, 26.31),
-    "boston-fern": (17026.1, 18194.1, 6.86), "bigleaf-hydrangea": (99965.5, 110301.9, 10.34),
-    "bog-marshcress": (11395.7, 12764.3, 12.01), "coltsfoot": (19846.5, 21166.3, 6.65),
-    "common-fern": (43193.0, 48976.5, 13.39), "funnel-weed": (17240.5, 18493.9, 7.27),
-    "gazania": (9916.3, 10604.5, 6.94), "indian-cress": (58413.2, 67344.6, 15.29),
-    "paddle-plant": (16269.5, 18384.5, 13.00), "taro": (7598.0, 8954.2, 17.85),
-}
-#: Unweighted mean of the paper's Table III improvements (%).
-PAPER_TABLE3_MEAN_PCT = 11.9
-#: The paper's system time per plant (s): planner label → seconds (§V.C.4).
-PAPER_SYSTEM_S = {"even:11": 100.2, "whole": 145.7, "semp": 177.1, "even:4": 234.2}
-#: Paper anchors of Fig. 6: WholeNBV-8 ≈ this many even-space images.
-PAPER_EQUIVALENT_VIEWS = {"2mm": 20, "5mm": 14}
 EVEN_8 = "even:11"
 ORGANS = ("stem", "leaf", "flower")
 _TEXT = {"plant", "species", "planner", "organ", "system_time", "cloud_ply"}

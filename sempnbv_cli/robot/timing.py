@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sempnbv_cli.config.nbv import ArmConfig
+from sempnbv_cli.paper_values import PAPER_EVEN_SPACE_S
 from sempnbv_cli.robot.arm import Q_HOME_RAD, ArmModel, lift_on_meridian
 from sempnbv_cli.robot.motion import trapezoid_time_s
 from sempnbv_cli.sensors.samplers import VIEW_RADIUS_M, hemisphere_grid, top_down_pose
@@ -20,8 +21,6 @@ from sempnbv_cli.sensors.samplers import VIEW_RADIUS_M, hemisphere_grid, top_dow
 __all__ = ["PAPER_EVEN_SPACE_S", "SystemTimeModel", "even_space_sequence", "sequence_move_times_s",
            "trapezoid_time_s"]
 
-#: The paper's even-space system time per plant (s), by number of views (grid step 11 → 8, step 4 → 20).
-PAPER_EVEN_SPACE_S = {8: 100.2, 20: 234.2}
 _PAPER_STEPS = {8: 11, 20: 4}
 #: Random-branch move totals are averaged over this many draws (fixed generator, so the fit is reproducible).
 _RANDOM_DRAWS = 16

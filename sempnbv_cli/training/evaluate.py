@@ -22,19 +22,13 @@ import torch
 from sempnbv_cli.datasets.torch_completion import BASELINE_STREAM, N_INPUT, CompletionH5Dataset, sample_rng
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import write_json, write_text
+from sempnbv_cli.paper_values import PAPER_TABLE_I
 
 #: Table I row order.
 CLASS_ORDER = ("whole", "leaf", "stem", "flower")
 METRICS = ("f_score", "cd_l1", "cd_l2")
 #: The two halves of CD-l1 (mm): accuracy (prediction → GT) and completeness (GT → prediction).
 DIRECTED = ("accuracy_mm", "completeness_mm")
-#: SemP-NBV Table I: (F-Score, CD-l1 ×1000, CD-l2 ×1000) per class, metres.
-PAPER_TABLE_I = {
-    "combined": {"whole": (0.965, 2.568, 0.041), "leaf": (0.975, 2.243, 0.033),
-                 "stem": (0.983, 1.379, 0.018), "flower": (0.987, 1.492, 0.021)},
-    "individual": {"whole": (0.964, 2.632, 0.042), "leaf": (0.973, 2.286, 0.034),
-                   "stem": (0.985, 1.297, 0.016), "flower": (0.985, 1.600, 0.026)},
-}
 Progress = Callable[..., None]
 
 

@@ -18,22 +18,13 @@ import numpy as np
 from sempnbv_cli.datasets.torch_stereo import StereoH5Dataset
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import write_json, write_text
+from sempnbv_cli.paper_values import PAPER_TABLE_II
 
 #: Columns of Table II: metric keys of `stereo_metrics` and their headings.
 COLUMNS = (("bad_0.5", "Bad 0.5 (%)"), ("bad_2.0", "Bad 2.0 (%)"), ("bad_4.0", "Bad 4.0 (%)"),
            ("bad_5.0", "Bad 5.0 (%)"), ("epe_px", "EPE (px)"))
 #: Pixel sets every row is scored on.
 PIXEL_SETS = ("all", "plant")
-#: SemP-NBV Table II: Selective-IGEV by training set on the authors' synthetic test set (Bad 0.5 / 2 / 4 / 5 %,
-#: EPE px; reference/stereo.md §0).
-PAPER_TABLE_II = {
-    "KITTI 2012": (64.91, 16.88, 14.53, 13.79, 10.71),
-    "KITTI 2015": (64.61, 16.54, 14.21, 13.42, 8.35),
-    "Middlebury": (50.58, 8.77, 6.16, 5.29, 2.48),
-    "Scene Flow": (51.28, 8.86, 6.77, 6.05, 3.37),
-    "ETH3D": (52.59, 9.59, 6.28, 5.44, 2.34),
-    "Synthetic (ours)": (17.47, 6.84, 4.82, 4.13, 1.10),
-}
 SGBM_LABEL = "SGBM (OpenCV)"
 Progress = Callable[..., None]
 
