@@ -38,6 +38,29 @@ class PlannerOptions(_Strict):
     volumetric_voxel_m: float = Field(0.005, gt=0.0, le=0.05, description="voxel size of the volumetric map")
     oracle_extra_candidates: int = Field(0, ge=0, le=2000,
                                          description="random hemisphere poses added to the oracle's grid")
+    completer: Literal["model", "truth", "none"] = Field(
+        "model", description="what the predictive planners get as P_p: the completion checkpoint (model), dense "
+        "samples of the target's true surface (truth), or the observed cloud alone (none); a planner spec may "
+        "override it (whole/truth)")
+    candidate_radii_m: list[float] = Field(
+        [0.40, 0.30, 0.25], min_length=1, description="camera distances of the rich candidate set (sim planner, "
+        "oracle:rich): every direction of the 5 × 16 grid and the top-down view at each")
+    clearance_m: float = Field(0.03, ge=0.0, le=0.3, description="rich candidates: the camera keeps this distance "
+                               "from every observed and predicted plant point and the neighbours' observed points "
+                               "(oracle:rich: from the true meshes)")
+    sim_scale: int = Field(4, ge=1, le=16, description="sim planner: the simulated capture's image is the camera's "
+                           "resolution divided by this")
+    sim_voxel_m: float = Field(0.004, gt=0.0, le=0.02, description="sim planner: voxel of the occupancy map, the "
+                               "occluders and the missing-surface targets")
+    sim_organ_weight: float = Field(1.0, ge=0.0, le=4.0, description="sim planner: organ weight exponent; a "
+                                    "target of an organ holding a share s of the observed voxels weighs "
+                                    "(1 / (n_organs · s)) ** this (0 = every voxel alike)")
+    sim_predicted_weight: float = Field(1.0, ge=0.0, le=10.0, description="sim planner: weight of a predicted "
+                                        "missing voxel against an unknown frontier voxel")
+    sim_max_targets: int = Field(6000, ge=100, le=100000, description="sim planner: targets scored per view "
+                                 "(an even subsample above; the scores are scaled back)")
+    sim_stop_gain: float = Field(0.002, ge=0.0, le=1.0, description="sim planner's stopping rule: stop when the "
+                                 "best view's predicted gain is below this share of the observed voxels")
 
 
 class ArmConfig(_Strict):
@@ -57,6 +80,8 @@ class NBVConfig(_Strict):
     planners: list[str] = Field(["even:11", "whole", "semp"], min_length=1,
                                 description="planner specs, e.g. even:11, random, pred:r1000, whole, semp, oracle")
     views: int = Field(8, ge=1, le=80, description="images per episode, the top-down view included")
+    stop_early: bool = Field(False, description="end an episode when its planner's stopping rule fires (sim); "
+                             "off: every episode takes `views` images and the report shows where it would stop")
     seeds: int = Field(3, ge=1, le=100, description="seeds per plant (each re-rolls the plant's yaw and neighbours)")
     seed: int = Field(0, ge=0, description="base seed")
     scene: str = Field("test", description="'test' (built-in test scene) or a scene JSON path")

@@ -93,12 +93,16 @@ class TargetCamera:
         self.renderer = make_renderer([p.mesh for p in parts], [p.instance for p in parts], "raycast",
                                       nthreads=int(threads), max_depth_m=float(depth_trunc_m))
         self.instance = int(target_instance)
+        self._plant_meshes = [p.mesh for p in parts if p.instance > 0]
         self.intrinsics = intrinsics
         self.depth_trunc_m = float(depth_trunc_m)
         self.disparity_fn = disparity_fn
         self.noise_seed = int(noise_seed)
         self._memo: dict[bytes, LabeledPoints] = {}
         self._memo_gt: dict[bytes, LabeledPoints] = {}
+        #: per pose: the other plants' points of the sensed view (the planners' obstacles)
+        self._memo_others: dict[bytes, np.ndarray] = {}
+        self._clearance_scene = None
 
     @staticmethod
     def _key(T_world_cam: np.ndarray) -> bytes:
@@ -113,6 +117,8 @@ class TargetCamera:
             frame = self.renderer.render(np.asarray(T_world_cam, np.float64), self.intrinsics, rgb=False)
             pts = frame.to_points(mask=frame.instance == self.instance)
             self._memo_gt[key] = pts
+            if self.disparity_fn is None:
+                self._memo_others[key] = _other_plants(frame, self.instance)
         return pts
 
     def capture(self, T_world_cam: np.ndarray) -> LabeledPoints:
@@ -133,7 +139,32 @@ class TargetCamera:
             sensed = dataclasses.replace(frame, depth=depth)
             pts = sensed.to_points(mask=(frame.instance == self.instance) & (depth > 0))
             self._memo[key] = pts
+            self._memo_others[key] = _other_plants(sensed, self.instance)
         return pts
+
+    def other_plants(self, T_world_cam: np.ndarray) -> np.ndarray:
+        """The neighbouring plants' points (N,3) float64 world, 5 mm voxels, that the sensor measured in the view
+        at T_world_cam (captured first): what a planner knows of the obstacles around the target."""
+        key = self._key(T_world_cam)
+        if key not in self._memo_others:
+            self.capture(T_world_cam)
+        return self._memo_others[key]
+
+    def mesh_clearance_m(self, eyes_xyz: np.ndarray) -> np.ndarray:
+        """Exact distance (K,) float64 m from each point (K,3) to the nearest plant surface of the scene (the
+        target and its neighbours, not the ground or pots): the true-geometry clearance of the oracle."""
+        import open3d as o3d
+
+        if self._clearance_scene is None:
+            scene = o3d.t.geometry.RaycastingScene()
+            for mesh in self._plant_meshes:
+                plant = mesh.faces[mesh.face_labels > 0]
+                if len(plant):
+                    scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
+                                        o3d.core.Tensor(plant.astype(np.uint32)))
+            self._clearance_scene = scene
+        q = o3d.core.Tensor(np.asarray(eyes_xyz, np.float32).reshape(-1, 3))
+        return self._clearance_scene.compute_distance(q).numpy().astype(np.float64)
 
     def simulate_capture(self, T_world_cam: np.ndarray) -> np.ndarray:
         """The oracle's probe: target points (N,3) float64 world that this pose would capture (ground truth:
@@ -145,3 +176,20 @@ class TargetCamera:
         kept = {self._key(T) for T in keep or []}
         self._memo = {k: v for k, v in self._memo.items() if k in kept}
         self._memo_gt = {k: v for k, v in self._memo_gt.items() if k in kept}
+        self._memo_others = {k: v for k, v in self._memo_others.items() if k in kept}
+
+
+#: Voxel of the neighbours' obstacle points (clearance needs no finer grid).
+OBSTACLE_VOXEL_M = 0.005
+
+
+def _other_plants(frame, target_instance: int) -> np.ndarray:
+    """World points (N,3) float64 of the frame's pixels on plants other than the target, one per 5 mm voxel."""
+    from sempnbv_cli.geometry.voxels import voxel_keys
+
+    mask = (frame.instance > 0) & (frame.instance != target_instance) & (frame.depth > 0)
+    if not mask.any():
+        return np.zeros((0, 3))
+    xyz = frame.to_points(mask=mask).xyz.astype(np.float64)
+    _, first = np.unique(voxel_keys(xyz, OBSTACLE_VOXEL_M), return_index=True)
+    return xyz[first]

@@ -37,7 +37,7 @@ TIMING_COLUMNS = ("plan_s", "completion_s", "candidates_s", "hpr_s", "other_s", 
 #: The label of every modelled (not measured) robot time.
 SYSTEM_TIME_LABEL = "modelled"
 #: Planner info entries copied into steps.csv (the rest goes to the episode's JSON file).
-INFO_COLUMNS = ("organ", "radius_m", "n_tried")
+INFO_COLUMNS = ("organ", "radius_m", "n_tried", "stop")
 
 
 @dataclass
@@ -110,67 +110,91 @@ def depth_label(planner_name: str, depth_source: str) -> str:
     return planner_name if depth_source == "gt" else f"{planner_name}@{depth_source}"
 
 
+@dataclass
+class _Loop:
+    """The state of one episode's view loop."""
+
+    cfg: NBVConfig
+    planner: Planner
+    camera: TargetCamera
+    centre: np.ndarray
+    n_views: int
+    reach: ReachabilityMemo
+    rng_plan: np.random.Generator
+    completer: Any | None
+    fused: FusedCloud
+    obstacles: list[np.ndarray] = field(default_factory=list)
+    poses: list[np.ndarray] = field(default_factory=list)
+
+    def plan(self, step: int) -> tuple[np.ndarray | None, float, dict[str, float], dict[str, Any], Any]:
+        """Ask the planner for view `step`: (pose or None, plan_s, timings, info, predicted cloud)."""
+        planner = self.planner
+        needs_gt = getattr(planner, "needs_ground_truth", False)
+        ctx = PlanContext(step=step, n_views=self.n_views, centre_world=self.centre.copy(),
+                          radius_m=self.cfg.radius_m, observed=self.fused.points(),
+                          captured_T_world_cam=np.stack(self.poses), is_reachable=self.reach, rng=self.rng_plan,
+                          options=self.cfg.options,
+                          completer=self.completer if getattr(planner, "needs_completer", False) else None,
+                          simulate_capture=self.camera.simulate_capture if needs_gt else None,
+                          intrinsics=self.camera.intrinsics,
+                          obstacles_xyz=np.vstack(self.obstacles) if self.obstacles else np.zeros((0, 3)),
+                          true_clearance_m=self.camera.mesh_clearance_m if needs_gt else None)
+        timings = dict.fromkeys(TIMING_KEYS, 0.0)
+        t0 = time.perf_counter()
+        res = planner.plan(ctx)
+        plan_s = time.perf_counter() - t0
+        for k, v in (res.timings_s or {}).items():
+            if k in timings:
+                timings[k] = float(v)
+        T = None if res.T_world_cam is None else np.asarray(res.T_world_cam, np.float64)
+        return T, plan_s, timings, dict(res.info or {}), res.predicted_xyz
+
+
 def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, spec: PlannerSpec, seed: int,
                 visibility: Visibility, camera: TargetCamera, completer: Any | None = None,
                 planner: Planner | None = None, gt: LabeledPoints | None = None, arm: ArmModel | None = None,
                 timing: SystemTimeModel | None = None) -> EpisodeResult:
     """Run one episode on a built scene. `camera` renders `geometry`; `visibility` marks which of the plant's GT
     samples `gt` (default: ground_truth_samples of the target) the candidate views can see. `arm` (ArmModel at
-    the plant point) and `timing` (SystemTimeModel) are built from cfg.arm when not given."""
+    the plant point) and `timing` (SystemTimeModel) are built from cfg.arm when not given. With
+    `cfg.stop_early`, the episode ends after the view at which the planner's stopping rule fired."""
     t_start = time.perf_counter()
     planner = planner if planner is not None else make_planner(spec, cfg.options)
     name = str(getattr(planner, "name", spec.text))
     label = depth_label(name, cfg.depth_source)
-    n_views = episode_views(planner, cfg.views)
     centre = np.asarray(geometry.centre_world, np.float64)
     if gt is None:
         gt = ground_truth_samples(geometry.target, cfg, target.plant_id, seed)
     if len(visibility.visible) != len(gt):
         raise ValueError(f"visibility mask of {len(visibility.visible)} samples for {len(gt)} GT samples")
     tracker = CoverageTracker(gt.xyz.astype(np.float64), voxels_m=tuple(cfg.metric_voxels_m),
-                              visible_gt_xyz=gt.xyz[visibility.visible].astype(np.float64))
+                              visible_gt_xyz=gt.xyz[visibility.visible].astype(np.float64),
+                              gt_semantic=gt.semantic)
     arm = arm if arm is not None else ArmModel(cfg.arm, centre)
-    reach = ReachabilityMemo(arm, cfg.arm.check_reachability)
     # seeded by the planner's name, not the label: GT- and stereo-depth episodes take the same random draws
-    rng_plan = episode_rng(target.plant_id, name, seed, "planner")
+    loop = _Loop(cfg, planner, camera, centre, episode_views(planner, cfg.views),
+                 ReachabilityMemo(arm, cfg.arm.check_reachability), episode_rng(target.plant_id, name, seed, "planner"),
+                 completer, FusedCloud(cfg.fuse_voxel_m, geometry.instance))
     rng_arm = episode_rng(target.plant_id, name, seed, "arm")
     timing = timing if timing is not None else SystemTimeModel.fit_to_paper(cfg.arm)
-    fused = FusedCloud(cfg.fuse_voxel_m, geometry.instance)
-
     rows: list[dict[str, Any]] = []
     infos: list[dict[str, Any]] = []
-    poses: list[np.ndarray] = []
     plan_hist: list[float] = []
     motion_hist: list[float] = []
     q = None
-    for step in range(n_views):
+    for step in range(loop.n_views):
         t_view = time.perf_counter()
-        timings = dict.fromkeys(TIMING_KEYS, 0.0)
-        plan_s, info, predicted = 0.0, {}, None
+        timings, plan_s, info, predicted = dict.fromkeys(TIMING_KEYS, 0.0), 0.0, {}, None
         if step == 0:
-            T = top_down_pose(centre, cfg.radius_m)
-            planned = True
+            T, planned = top_down_pose(centre, cfg.radius_m), True
         else:
-            ctx = PlanContext(step=step, n_views=n_views, centre_world=centre.copy(), radius_m=cfg.radius_m,
-                              observed=fused.points(), captured_T_world_cam=np.stack(poses),
-                              is_reachable=reach, rng=rng_plan, options=cfg.options,
-                              completer=completer if getattr(planner, "needs_completer", False) else None,
-                              simulate_capture=(camera.simulate_capture
-                                                if getattr(planner, "needs_ground_truth", False) else None))
-            t0 = time.perf_counter()
-            res = planner.plan(ctx)
-            plan_s = time.perf_counter() - t0
-            for k, v in (res.timings_s or {}).items():
-                if k in timings:
-                    timings[k] = float(v)
-            info = dict(res.info or {})
-            predicted = res.predicted_xyz
-            planned = res.T_world_cam is not None
-            T = np.asarray(res.T_world_cam, np.float64) if planned else poses[-1]
-        reachable = reach.truth(T)
+            T, plan_s, timings, info, predicted = loop.plan(step)
+            planned = T is not None
+            T = T if planned else loop.poses[-1]
+        reachable = loop.reach.truth(T)
         moved = step == 0 or (planned and (reachable or not cfg.arm.check_reachability))
         if not moved:
-            T = poses[-1]
+            T = loop.poses[-1]
         motion_s, ik_ok = 0.0, True
         if moved:
             # view 0 starts the arm at the top-down pose: its move belongs to the per-plant overhead
@@ -182,36 +206,47 @@ def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, s
         if step == 0 and len(pts) == 0:
             raise InputError(f"plant {target.plant_id}: the top-down view {cfg.radius_m:.2f} m above the plant "
                              "point sees no point of the plant (occluded or outside the image)")
-        fused.add(pts)
+        loop.fused.add(pts)
+        loop.obstacles.append(camera.other_plants(T))
         metrics = tracker.add_view(pts.xyz.astype(np.float64))
-        poses.append(T)
+        loop.poses.append(T)
         if step > 0:     # the time model takes the planning and move leading to views 2 … N
             plan_hist.append(plan_s)
             motion_hist.append(motion_s)
-        split = {k: timings[k] for k in ("completion", "candidates", "hpr")}
-        other = max(0.0, plan_s - sum(split.values()))
-        eye, axis = T[:3, 3], T[:3, 2]
-        row: dict[str, Any] = {
-            "plant": target.plant_id, "species": target.species, "planner": label, "seed": seed, "step": step,
-            "cam_x": float(eye[0]), "cam_y": float(eye[1]), "cam_z": float(eye[2]),
-            "dir_x": float(axis[0]), "dir_y": float(axis[1]), "dir_z": float(axis[2]),
-            "reachable": bool(reachable), "moved": bool(moved), "ik_ok": ik_ok,
-            "n_points": len(pts), "fused_points": len(fused),
-        }
-        row.update({k: (v.item() if isinstance(v, np.generic) else v) for k, v in metrics.items()
-                    if k not in ("view", "n_pixels")})
-        row.update({"plan_s": plan_s, "completion_s": split["completion"], "candidates_s": split["candidates"],
-                    "hpr_s": split["hpr"], "other_s": other, "motion_s": motion_s,
-                    "system_s": float(timing.episode_s(plan_hist, motion_hist))})
-        row.update({k: _info_value(info.get(k)) for k in INFO_COLUMNS})
+        row = _step_row(target, label, seed, step, T, pts, len(loop.fused), metrics, plan_s, timings, motion_s,
+                        timing.episode_s(plan_hist, motion_hist), info)
+        row.update({"reachable": bool(reachable), "moved": bool(moved), "ik_ok": ik_ok})
         row["wall_s"] = time.perf_counter() - t_view
         rows.append(row)
         entry = _plain_info(info)
         if predicted is not None:
             entry["predicted_points"] = int(np.asarray(predicted).reshape(-1, 3).shape[0])
         infos.append(entry)
+        if cfg.stop_early and info.get("stop"):
+            break
     summary = summarise(rows, time.perf_counter() - t_start)
-    return EpisodeResult(rows, summary, infos, fused.points(), np.stack(poses))
+    return EpisodeResult(rows, summary, infos, loop.fused.points(), np.stack(loop.poses))
+
+
+def _step_row(target: TargetPlant, label: str, seed: int, step: int, T: np.ndarray, pts: LabeledPoints,
+              fused_points: int, metrics: dict[str, Any], plan_s: float, timings: dict[str, float],
+              motion_s: float, system_s: float, info: dict[str, Any]) -> dict[str, Any]:
+    """One steps.csv row (the reachability flags and wall time are added by the caller)."""
+    split = {k: timings[k] for k in ("completion", "candidates", "hpr")}
+    eye, axis = T[:3, 3], T[:3, 2]
+    row: dict[str, Any] = {
+        "plant": target.plant_id, "species": target.species, "planner": label, "seed": seed, "step": step,
+        "cam_x": float(eye[0]), "cam_y": float(eye[1]), "cam_z": float(eye[2]),
+        "dir_x": float(axis[0]), "dir_y": float(axis[1]), "dir_z": float(axis[2]),
+        "reachable": True, "moved": True, "ik_ok": True, "n_points": len(pts), "fused_points": fused_points,
+    }
+    row.update({k: (v.item() if isinstance(v, np.generic) else v) for k, v in metrics.items()
+                if k not in ("view", "n_pixels")})
+    row.update({"plan_s": plan_s, "completion_s": split["completion"], "candidates_s": split["candidates"],
+                "hpr_s": split["hpr"], "other_s": max(0.0, plan_s - sum(split.values())), "motion_s": motion_s,
+                "system_s": float(system_s)})
+    row.update({k: _info_value(info.get(k)) for k in INFO_COLUMNS})
+    return row
 
 
 def summarise(rows: list[dict[str, Any]], wall_s: float) -> dict[str, Any]:

@@ -47,9 +47,11 @@ from sempnbv_cli.io.atomic import write_text
 from sempnbv_cli.io.manifest import RunRecord, sha256_file
 from sempnbv_cli.io.ply import write_points_ply
 from sempnbv_cli.planners import PlannerSpec, make_planner, parse_planner_list
+from sempnbv_cli.planners.completers import make_completer
 from sempnbv_cli.plants.library import PlantCache
 from sempnbv_cli.robot.arm import ArmModel
 from sempnbv_cli.robot.timing import SystemTimeModel
+from sempnbv_cli.scenes.generate import BUILTIN_SCENES
 
 #: The shipped completion model (repository `data/models/`), used when nbv.ckpt is not set.
 DEFAULT_CKPT = Path(sempnbv_cli.__file__).resolve().parent.parent / "data" / "models" / "completion_tiny.pt"
@@ -74,6 +76,8 @@ class PlannerInfo:
     views: int
     needs_completer: bool
     needs_ground_truth: bool
+    #: model, truth or none for a planner that needs a completer, else None
+    completer: str | None = None
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,7 @@ def resolve_planners(cfg: NBVConfig) -> list[PlannerInfo]:
         label = depth_label(str(getattr(p, "name", spec.text)), cfg.depth_source)
         out.append(PlannerInfo(spec, label, episode_views(p, cfg.views),
                                bool(getattr(p, "needs_completer", False)),
-                               bool(getattr(p, "needs_ground_truth", False))))
+                               bool(getattr(p, "needs_ground_truth", False)), getattr(p, "completer_mode", None)))
     labels = [p.label for p in out]
     dup = sorted({x for x in labels if labels.count(x) > 1})
     if dup:
@@ -119,7 +123,7 @@ def resolve_planners(cfg: NBVConfig) -> list[PlannerInfo]:
 def resolve_checkpoint(cfg: NBVConfig, planners: list[PlannerInfo]) -> Path | None:
     """The completion checkpoint when a planner needs one (nbv.ckpt or DEFAULT_CKPT); a missing file is a
     one-line InputError naming the planners that need it."""
-    need = [p.label for p in planners if p.needs_completer]
+    need = [p.label for p in planners if p.needs_completer and p.completer == "model"]
     if not need:
         return None
     path = Path(cfg.ckpt) if cfg.ckpt else DEFAULT_CKPT
@@ -149,7 +153,7 @@ def _finished(out: Path, key: EpisodeKey, ckpt_sha: str | None) -> bool:
     rec = read_episode_json(episode_json_path(out, key.target.plant_id, key.planner.label, key.seed))
     if rec is None:
         return False
-    if key.planner.needs_completer and rec.get("ckpt_sha256") != ckpt_sha:
+    if key.planner.completer == "model" and rec.get("ckpt_sha256") != ckpt_sha:
         raise InputError(f"{out}: episode {key.name} was run with another completion checkpoint; "
                          "use another --out or delete that episode's file")
     return True
@@ -185,19 +189,16 @@ def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[Planner
                          "sees no point of the plant (occluded or outside the image)")
     if not any(p.needs_ground_truth for p in planners):
         camera.forget()
-    completer = None
-    if any(p.needs_completer for p in planners):
-        from sempnbv_cli.models.completion.inference import Completer
-
-        completer = Completer.from_checkpoint(ckpt, cfg.device, cfg.threads)
+    completers = {m: make_completer(m, ckpt, cfg.device, cfg.threads, gt)
+                  for m in sorted({p.completer for p in planners if p.needs_completer})}
     for p in planners:
-        res = run_episode(cfg, target, geom, p.spec, seed, vis, camera, completer if p.needs_completer else None,
+        res = run_episode(cfg, target, geom, p.spec, seed, vis, camera, completers.get(p.completer),
                           gt=gt, arm=arm, timing=timing)
         ply = cloud_path(out_dir, target.plant_id, p.label, seed)
         write_points_ply(ply, res.fused, {"plant": target.plant_id, "planner": p.label, "seed": str(seed)})
         summary = dict(res.summary, cloud_ply=str(ply.relative_to(out_dir)))
         meta = {"plant": target.plant_id, "species": target.species, "planner": p.label, "seed": seed,
-                "ckpt_sha256": ckpt_sha if p.needs_completer else None,
+                "ckpt_sha256": ckpt_sha if p.completer == "model" else None,
                 "poses": res.poses.tolist()}
         write_episode_json(episode_json_path(out_dir, target.plant_id, p.label, seed), res.rows, summary,
                            res.info, meta)
@@ -226,7 +227,7 @@ def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_d
     out_dir.mkdir(parents=True, exist_ok=True)
     if record is None:
         record = RunRecord(out_dir, "nbv", cfg, cfg.seed)
-    for p in [*cfg.plants, *([cfg.scene] if cfg.scene != "test" and not cfg.plants else [])]:
+    for p in [*cfg.plants, *([cfg.scene] if cfg.scene not in BUILTIN_SCENES and not cfg.plants else [])]:
         record.add_input(p)
     if ckpt is not None:
         record.add_input(ckpt)

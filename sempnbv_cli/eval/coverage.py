@@ -14,19 +14,30 @@ in `voxel_suffix(v)`, e.g. `_2mm`):
   `summary.mean_efficiency`); its negative values came from a per-cloud voxel anchor, which cannot happen
   here. A view without plant pixels has efficiency 0.
 
+- `precision_2mm`: the share of the fused cloud's points within τ = v of the true surface (Tanks and Temples /
+  DTU precision; one point per 1 mm fused voxel, its first point, against the dense GT surface samples, whose
+  spacing of < 1 mm is the distance's resolution);
+- `fscore_2mm`: 2PR / (P + R) with P = precision_2mm and R = coverage_2mm (the recall);
+- `coverage_stem_2mm`, `coverage_leaf_2mm`, `coverage_flower_2mm`: coverage of each organ's GT voxels (when
+  GT labels are given; only organs the plant has).
+
 Plus `new_points`: new 1 mm voxels this view (the fused cloud's resolution), and `n_pixels`.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from sempnbv_cli.geometry.voxels import unique_voxel_keys
+from sempnbv_cli.geometry.types import FLOWER, LEAF, STEM
+from sempnbv_cli.geometry.voxels import unique_voxel_keys, voxel_keys
 
 #: Voxel sizes of the paper's evaluation (2 mm small features, 5 mm large features), m.
 METRIC_VOXELS_M = (0.002, 0.005)
 #: Resolution of the fused cloud, for `new_points`.
 FUSE_VOXEL_M = 0.001
+#: Organ ids and names of the per-organ coverage columns.
+ORGAN_NAMES = {STEM: "stem", LEAF: "leaf", FLOWER: "flower"}
 
 
 def voxel_suffix(voxel_m: float) -> str:
@@ -45,10 +56,11 @@ class CoverageTracker:
     """Fuses views into world-anchored voxel sets and reports the metrics above after each view.
 
     gt_xyz (M,3) m: dense surface samples of the target plant mesh; visible_gt_xyz (V,3) m: GT points seen
-    from at least one candidate pose (e.g. the union of the oracle's ground-truth captures), or None."""
+    from at least one candidate pose (e.g. the union of the oracle's ground-truth captures), or None;
+    gt_semantic (M,) uint8: the samples' organ ids, for per-organ coverage (None: no organ columns)."""
 
     def __init__(self, gt_xyz: np.ndarray, voxels_m: tuple[float, ...] = METRIC_VOXELS_M,
-                 visible_gt_xyz: np.ndarray | None = None) -> None:
+                 visible_gt_xyz: np.ndarray | None = None, gt_semantic: np.ndarray | None = None) -> None:
         self.voxels_m = tuple(float(v) for v in voxels_m)
         if len(set(map(voxel_suffix, self.voxels_m))) != len(self.voxels_m):
             raise ValueError(f"CoverageTracker: duplicate voxel sizes {self.voxels_m}")
@@ -61,6 +73,18 @@ class CoverageTracker:
         self._covered = dict.fromkeys(self.voxels_m, 0)
         self._covered_visible = dict.fromkeys(self.voxels_m, 0)
         self._fused = np.zeros(0, dtype=np.int64)
+        gt = np.asarray(gt_xyz, dtype=np.float64).reshape(-1, 3)
+        self._gt_tree = cKDTree(gt)
+        #: per voxel size: fused 1 mm voxels whose point lies within τ of the GT surface
+        self._precise = dict.fromkeys(self.voxels_m, 0)
+        self._organs: dict[str, dict[float, np.ndarray]] = {}
+        if gt_semantic is not None:
+            sem = np.asarray(gt_semantic).reshape(-1)
+            if len(sem) != len(gt):
+                raise ValueError(f"CoverageTracker: {len(sem)} GT labels for {len(gt)} GT samples")
+            self._organs = {name: {v: unique_voxel_keys(gt[sem == label], v) for v in self.voxels_m}
+                            for label, name in ORGAN_NAMES.items() if np.any(sem == label)}
+        self._organ_covered = {name: dict.fromkeys(self.voxels_m, 0) for name in self._organs}
         #: one record per add_view call
         self.history: list[dict] = []
 
@@ -77,8 +101,11 @@ class CoverageTracker:
         valid pixel). Returns the metrics after this view (also appended to `history`)."""
         xyz = np.asarray(points_xyz, dtype=np.float64).reshape(-1, 3)
         n_pixels = len(xyz) if n_pixels is None else int(n_pixels)
-        new_fused, self._fused = _insert_new(unique_voxel_keys(xyz, FUSE_VOXEL_M), self._fused)
-        record: dict = {"view": len(self.history) + 1, "n_pixels": n_pixels, "new_points": int(len(new_fused))}
+        keys, first = np.unique(voxel_keys(xyz, FUSE_VOXEL_M), return_index=True)
+        is_new = ~np.isin(keys, self._fused, assume_unique=True)
+        self._fused = np.union1d(self._fused, keys[is_new])
+        dist = self._gt_tree.query(xyz[first[is_new]])[0] if is_new.any() else np.zeros(0)
+        record: dict = {"view": len(self.history) + 1, "n_pixels": n_pixels, "new_points": int(is_new.sum())}
         for v in self.voxels_m:
             s = voxel_suffix(v)
             new, self._observed[v] = _insert_new(unique_voxel_keys(xyz, v), self._observed[v])
@@ -91,12 +118,21 @@ class CoverageTracker:
                 record[f"coverage_visible_{s}"] = (self._covered_visible[v] / len(self._visible[v])
                                                    if len(self._visible[v]) else float("nan"))
             record[f"efficiency_{s}"] = len(new) / n_pixels if n_pixels > 0 else 0.0
+            self._precise[v] += int(np.sum(dist <= v))
+            precision = self._precise[v] / len(self._fused) if len(self._fused) else 0.0
+            recall = record[f"coverage_{s}"]
+            record[f"precision_{s}"] = precision
+            record[f"fscore_{s}"] = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+            for name, gt_keys in self._organs.items():
+                if len(gt_keys[v]):
+                    self._organ_covered[name][v] += int(np.isin(new, gt_keys[v], assume_unique=True).sum())
+                    record[f"coverage_{name}_{s}"] = self._organ_covered[name][v] / len(gt_keys[v])
         self.history.append(record)
         return record
 
 
 def evaluate_views(gt_xyz: np.ndarray, views_xyz: list[np.ndarray], voxels_m: tuple[float, ...] = METRIC_VOXELS_M,
-                   visible_gt_xyz: np.ndarray | None = None) -> list[dict]:
+                   visible_gt_xyz: np.ndarray | None = None, gt_semantic: np.ndarray | None = None) -> list[dict]:
     """Metrics after each of a sequence of views (list of (N_t,3) m clouds): CoverageTracker in one call."""
-    tracker = CoverageTracker(gt_xyz, voxels_m, visible_gt_xyz)
+    tracker = CoverageTracker(gt_xyz, voxels_m, visible_gt_xyz, gt_semantic)
     return [tracker.add_view(v) for v in views_xyz]

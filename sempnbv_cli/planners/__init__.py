@@ -1,6 +1,8 @@
 """Next-best-view planners: the explicit name → class table and `make_planner`.
 
-A planner spec is `name` or `name:arg` (`even:11`, `pred:r1000`, `semp`, `stem`). The organ names stem, leaf
+A planner spec is `name` or `name:arg` (`even:11`, `pred:r1000`, `semp`, `stem`), optionally followed by the
+completion that a predictive planner gets, `/model`, `/truth` or `/none` (`whole/truth`; default
+`options.completer`); its episodes are labelled with that suffix unless it is the model. The organ names stem, leaf
 and flower are SemP-NBV forced to that organ (`SempNBVPlanner("stem")`). The table names each class by module
 and attribute and imports it only when a planner is built, so that `sempnbv --help` and the planners that need
 no completion model never import torch.
@@ -28,22 +30,31 @@ PLANNERS: dict[str, tuple[str, str, str | None]] = {
     "stem": ("sempnbv_cli.planners.semp", "SempNBVPlanner", "stem"),
     "leaf": ("sempnbv_cli.planners.semp", "SempNBVPlanner", "leaf"),
     "flower": ("sempnbv_cli.planners.semp", "SempNBVPlanner", "flower"),
+    "sim": ("sempnbv_cli.planners.sim", "SimNBVPlanner", None),
 }
+COMPLETER_MODES = ("model", "truth", "none")
 
 
 @dataclass(frozen=True)
 class PlannerSpec:
-    """A parsed planner spec: table name, argument (None if not given) and the text it came from."""
+    """A parsed planner spec: table name, argument (None if not given), the text it came from and the completer
+    mode it asks for (None: the options' default)."""
 
     name: str
     arg: str | None
     text: str
+    completer: str | None = None
 
 
 def parse_planner_spec(text: str) -> PlannerSpec:
     """`name` or `name:arg` → PlannerSpec; InputError naming the valid planners for an unknown name."""
     raw = text.strip()
-    name, sep, arg = raw.partition(":")
+    body, slash, mode = raw.partition("/")
+    mode = mode.strip().lower() if slash else None
+    if slash and mode not in COMPLETER_MODES:
+        raise InputError(f"planner {raw!r}: unknown completer {mode!r} after '/'; expected one of "
+                         f"{', '.join(COMPLETER_MODES)}")
+    name, sep, arg = body.partition(":")
     name = name.strip().lower()
     if name not in PLANNERS:
         raise InputError(f"unknown planner {raw!r}; valid planners: {', '.join(PLANNERS)} "
@@ -54,7 +65,7 @@ def parse_planner_spec(text: str) -> PlannerSpec:
         raise InputError(f"planner {raw!r}: empty argument after ':'")
     if forced is not None and arg is not None:
         raise InputError(f"planner {raw!r}: {name} takes no argument (it is semp:{forced})")
-    return PlannerSpec(name, forced if forced is not None else arg, raw)
+    return PlannerSpec(name, forced if forced is not None else arg, raw, mode)
 
 
 def parse_planner_list(values: list[str] | tuple[str, ...] | str) -> list[PlannerSpec]:
@@ -67,8 +78,8 @@ def parse_planner_list(values: list[str] | tuple[str, ...] | str) -> list[Planne
             if not part.strip():
                 continue
             spec = parse_planner_spec(part)
-            if (spec.name, spec.arg) not in seen:
-                seen.add((spec.name, spec.arg))
+            if (spec.name, spec.arg, spec.completer) not in seen:
+                seen.add((spec.name, spec.arg, spec.completer))
                 out.append(spec)
     if not out:
         raise InputError(f"no planner given; valid planners: {', '.join(PLANNERS)}")
@@ -90,7 +101,15 @@ def make_planner(spec: PlannerSpec | str, options: PlannerOptions | None = None)
     """Build a fresh planner (one per episode) from a spec; a bad argument is an InputError naming the spec."""
     spec = parse_planner_spec(spec) if isinstance(spec, str) else spec
     cls = planner_class(spec)
+    options = options or PlannerOptions()
     try:
-        return cls(spec.arg, options or PlannerOptions())
+        planner = cls(spec.arg, options)
     except ValueError as e:
         raise InputError(f"planner {spec.text!r}: {e}") from None
+    if getattr(planner, "needs_completer", False):
+        planner.completer_mode = spec.completer or options.completer
+        if planner.completer_mode != "model":
+            planner.name = f"{planner.name}/{planner.completer_mode}"
+    elif spec.completer is not None:
+        raise InputError(f"planner {spec.text!r}: {spec.name} uses no completion, so it takes no '/{spec.completer}'")
+    return planner

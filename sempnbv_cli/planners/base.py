@@ -43,6 +43,12 @@ class PlanContext:
     #: ground-truth probe for the oracle only: pose → target-plant points (N,3) float64 world that this pose
     #: would capture. Other planners must not use it.
     simulate_capture: Callable[[np.ndarray], np.ndarray] | None = None
+    #: the episode camera (`sensors.intrinsics.CameraIntrinsics`), for planners that simulate a capture.
+    intrinsics: Any | None = None
+    #: the neighbouring plants' points measured so far (N,3) float64 world, 5 mm voxels: obstacles.
+    obstacles_xyz: np.ndarray | None = None
+    #: ground truth for the oracle only: camera centres (K,3) → distance (K,) m to the nearest true plant surface.
+    true_clearance_m: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 @dataclass

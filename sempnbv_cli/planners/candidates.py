@@ -1,5 +1,6 @@
-"""PCA view candidates of WholeNBV/SemP-NBV (reference/nbv-planners.md §4.3, the authors' `pca`).
+"""View candidates: the PCA candidates of WholeNBV/SemP-NBV, and the rich set of distances and aims.
 
+PCA candidates (reference/nbv-planners.md §4.3, the authors' `pca`):
 The three principal axes e0, e1, e2 of P_n plus the four diagonals e0 ± e1 ± e2 (each given the mean
 eigenvalue) are sorted by eigenvalue, largest first (ties among the diagonals: later one first, as the
 authors' reversed argsort). Each normalised axis a_k gives two cameras at c ± radius·a_k (candidate 2k is +,
@@ -11,8 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from sempnbv_cli.sensors.poses import look_at_batch
+from sempnbv_cli.sensors.samplers import hemisphere_grid
 
 N_AXES = 7
 N_CANDIDATES = 2 * N_AXES
@@ -70,3 +73,58 @@ def candidate_set(pn_xyz: np.ndarray, radius_m: float) -> CandidateSet:
     return CandidateSet(centre_xyz=centre, principal_axes=vecs, principal_values=vals, axes=axes,
                         axis_values=all_values[order], is_principal=order < 3, eyes_xyz=eyes,
                         T_world_cam=look_at_batch(eyes, centre), axis_of=axis_of)
+
+
+@dataclass
+class RichCandidates:
+    """Candidate views with distance and aim: every direction of the 5 × 16 hemisphere grid plus straight down,
+    at every radius, towards every aim point (the camera sits `radius` from its aim, looking at it).
+
+    T_world_cam (K,4,4) float64; eyes_xyz (K,3) m; aims_xyz (A,3) m with aim_of (K,) int (row of aims_xyz);
+    radius_m (K,) m; direction_of (K,) int (0 … 79 grid, 80 top)."""
+
+    T_world_cam: np.ndarray
+    eyes_xyz: np.ndarray
+    aims_xyz: np.ndarray
+    aim_of: np.ndarray
+    radius_m: np.ndarray
+    direction_of: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.eyes_xyz)
+
+    def subset(self, keep: np.ndarray) -> RichCandidates:
+        """The candidates where `keep` (K,) bool holds, in order."""
+        return RichCandidates(self.T_world_cam[keep], self.eyes_xyz[keep], self.aims_xyz, self.aim_of[keep],
+                              self.radius_m[keep], self.direction_of[keep])
+
+    def label(self, i: int) -> str:
+        """'r0.30/d17/a0': radius, direction and aim of candidate i."""
+        return f"r{self.radius_m[i]:.2f}/d{self.direction_of[i]}/a{self.aim_of[i]}"
+
+
+def view_directions() -> np.ndarray:
+    """Unit directions (81,3) from the aim to the camera: the paper's 5 × 16 grid (π/20 … 9π/20 from the
+    zenith), then straight up (the top-down view)."""
+    eyes, _, _ = hemisphere_grid(np.zeros(3), 1.0)
+    return np.vstack([eyes, [0.0, 0.0, 1.0]])
+
+
+def rich_candidates(aims_xyz: np.ndarray, radii_m: tuple[float, ...] | list[float]) -> RichCandidates:
+    """Every direction × radius × aim (aims (A,3) m, first the plant point), radius-major within each aim."""
+    aims = np.asarray(aims_xyz, np.float64).reshape(-1, 3)
+    dirs = view_directions()
+    radii = np.asarray(list(radii_m), np.float64)
+    a, r, d = np.meshgrid(np.arange(len(aims)), np.arange(len(radii)), np.arange(len(dirs)), indexing="ij")
+    a, r, d = a.ravel(), r.ravel(), d.ravel()
+    eyes = aims[a] + radii[r][:, None] * dirs[d]
+    return RichCandidates(look_at_batch(eyes, aims[a]), eyes, aims, a, radii[r], d)
+
+
+def clearance_ok(eyes_xyz: np.ndarray, obstacles_xyz: np.ndarray, clearance_m: float) -> np.ndarray:
+    """(K,) bool: is each camera centre (K,3) at least clearance_m from every obstacle point (N,3) m?"""
+    eyes = np.asarray(eyes_xyz, np.float64).reshape(-1, 3)
+    obs = np.asarray(obstacles_xyz, np.float64).reshape(-1, 3)
+    if len(obs) == 0 or clearance_m <= 0:
+        return np.ones(len(eyes), bool)
+    return cKDTree(obs).query(eyes, distance_upper_bound=clearance_m)[0] >= clearance_m

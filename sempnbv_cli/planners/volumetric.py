@@ -73,14 +73,19 @@ class OccupancyMap:
     def reaches(self, eyes_m: np.ndarray, targets_m: np.ndarray) -> np.ndarray:
         """(C,N) bool: does the ray from eye c (C,3) m reach target n (N,3) m before any occupied voxel."""
         eyes, targets = np.atleast_2d(eyes_m), np.atleast_2d(targets_m)
+        C, N = len(eyes), len(targets)
+        return self.reaches_pairs(np.repeat(eyes, N, axis=0), np.tile(targets, (C, 1))).reshape(C, N)
+
+    def reaches_pairs(self, eyes_m: np.ndarray, targets_m: np.ndarray) -> np.ndarray:
+        """(P,) bool: does the ray from eyes_m[p] (P,3) m reach targets_m[p] (P,3) m before any occupied voxel."""
+        eyes, targets = np.asarray(eyes_m, float).reshape(-1, 3), np.asarray(targets_m, float).reshape(-1, 3)
         if len(self.occupied_ijk) == 0 or len(targets) == 0:
-            return np.ones((len(eyes), len(targets)), dtype=bool)
-        d = targets[None] - eyes[:, None]                                    # (C,N,3)
-        dist = np.linalg.norm(d, axis=2)
-        rays = np.concatenate([eyes[:, None].repeat(len(targets), 1) - self._anchor_m,
-                               d / np.maximum(dist, 1e-12)[..., None]], axis=2).reshape(-1, 6)
+            return np.ones(len(targets), dtype=bool)
+        d = targets - eyes
+        dist = np.linalg.norm(d, axis=1)
+        rays = np.concatenate([eyes - self._anchor_m, d / np.maximum(dist, 1e-12)[:, None]], axis=1)
         t_hit = self._scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
-        return t_hit.reshape(dist.shape) >= dist - HIT_TOLERANCE_VOXELS * self.voxel_m
+        return t_hit >= dist - HIT_TOLERANCE_VOXELS * self.voxel_m
 
 
 def rear_side_voxels(omap: OccupancyMap, camera_xyz: np.ndarray, shell: np.ndarray | None = None) -> np.ndarray:

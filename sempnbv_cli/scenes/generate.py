@@ -57,9 +57,12 @@ def generate_scene(cfg: ScenesConfig, index: int, pool: list[PlantRef] | None = 
                      cfg.spacing_m, tuple(pots), cfg.library_seed)
 
 
-def builtin_test_scene(seed: int = 0, library_seed: int = 0) -> SceneSpec:
-    """The 12 held-out test plants on a 2 × 6 grid (0.60 m spacing) with organ labels.
+#: The built-in tuning scene: one extra library variant per species (neither train nor test data).
+TUNE_SCENE_ID = "tune"
 
+
+def _builtin_scene(scene_id: str, split: str, variant_of, seed: int, library_seed: int) -> SceneSpec:
+    """One plant per species on a 2 × 6 grid (0.60 m spacing) with organ labels; `variant_of(info)` picks it.
     The seed re-rolls each plant's yaw and pot, not which plants are where."""
     rng = np.random.default_rng([seed, 0x7E57])
     spacing, rows, cols = 0.60, 2, 6
@@ -68,14 +71,29 @@ def builtin_test_scene(seed: int = 0, library_seed: int = 0) -> SceneSpec:
         row, col = divmod(k, cols)
         x, y = grid_xy(row, col, rows, cols, spacing)
         pots.append(PotSpec(row, col, x, y, float(rng.uniform(0, 2 * np.pi)),
-                            PlantRef(info.id, TEST_VARIANT), sample_pot(rng, PotRange())))
-    return SceneSpec(TEST_SCENE_ID, seed, "test", "organs", rows, cols, spacing, tuple(pots), library_seed)
+                            PlantRef(info.id, variant_of(info)), sample_pot(rng, PotRange())))
+    return SceneSpec(scene_id, seed, split, "organs", rows, cols, spacing, tuple(pots), library_seed)
+
+
+def builtin_test_scene(seed: int = 0, library_seed: int = 0) -> SceneSpec:
+    """The 12 held-out test plants on a 2 × 6 grid (0.60 m spacing) with organ labels."""
+    return _builtin_scene(TEST_SCENE_ID, "test", lambda _info: TEST_VARIANT, seed, library_seed)
+
+
+def builtin_tune_scene(seed: int = 0, library_seed: int = 0) -> SceneSpec:
+    """The tuning scene: the first extra variant of each species (never train or test data), laid out as the
+    test scene, so that planner options are tuned on plants that are not reported."""
+    return _builtin_scene(TUNE_SCENE_ID, "extra", lambda info: info.n_train + 1, seed, library_seed)
+
+
+#: Built-in scene name → builder.
+BUILTIN_SCENES = {TEST_SCENE_ID: builtin_test_scene, TUNE_SCENE_ID: builtin_tune_scene}
 
 
 def load_scene(name_or_path: str, seed: int = 0) -> SceneSpec:
-    """`test` (built-in) or a path to a scene JSON file."""
-    if name_or_path == TEST_SCENE_ID:
-        return builtin_test_scene(seed)
+    """A built-in scene (`test`, `tune`) or a path to a scene JSON file."""
+    if name_or_path in BUILTIN_SCENES:
+        return BUILTIN_SCENES[name_or_path](seed)
     return read_scene(name_or_path)
 
 

@@ -11,7 +11,7 @@ from sempnbv_cli.planners.even import EvenSpacePlanner
 from sempnbv_cli.planners.random_views import RandomPlanner
 
 ISSUE_NAMES = ("even", "random", "oracle", "volumetric", "pred", "pred-rings", "whole", "semp", "stem", "leaf",
-               "flower")
+               "flower", "sim")
 
 
 def test_table_has_the_issue_names_and_every_entry_is_a_planner_class():
@@ -67,3 +67,17 @@ def test_make_planner_builds_the_class_with_its_argument():
     assert isinstance(make_planner("random"), RandomPlanner)
     with pytest.raises(InputError, match="even:abc"):
         make_planner("even:abc")
+
+
+def test_completer_suffix_labels_predictive_planners_only():
+    spec = parse_planner_spec("whole/truth")
+    assert (spec.name, spec.arg, spec.completer) == ("whole", None, "truth")
+    assert make_planner(spec).name == "whole/truth" and make_planner(spec).completer_mode == "truth"
+    assert make_planner("whole").completer_mode == "model" and make_planner("whole").name == "whole"
+    assert make_planner("semp", PlannerOptions(completer="none")).name == "semp/none"
+    assert [s.text for s in parse_planner_list("whole,whole/truth,whole/none")] == ["whole", "whole/truth",
+                                                                                    "whole/none"]
+    with pytest.raises(InputError, match="unknown completer"):
+        parse_planner_spec("whole/perfect")
+    with pytest.raises(InputError, match="takes no '/truth'"):
+        make_planner("even:11/truth")

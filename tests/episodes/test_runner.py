@@ -127,7 +127,7 @@ def test_parallel_workers_give_the_same_tables(reference, tmp_path, plant_cache_
 
 
 def test_missing_checkpoint_and_stereo_depth_are_clear_errors(tmp_path):
-    whole = PlannerInfo(parse_planner_spec("whole"), "whole", 8, True, False)
+    whole = PlannerInfo(parse_planner_spec("whole"), "whole", 8, True, False, "model")
     even = PlannerInfo(parse_planner_spec("even"), "even:11", 8, False, False)
     assert resolve_checkpoint(tiny_config(), [even]) is None
     with pytest.raises(InputError, match=r"nope\.pt not found \(needed by planner whole\)"):

@@ -81,3 +81,48 @@ def test_voxel_suffix_and_validation():
         CoverageTracker(np.zeros((0, 3)))
     with pytest.raises(ValueError):
         CoverageTracker(np.zeros((1, 3)), voxels_m=(0.002, 0.002))
+
+
+def _brute_precision(gt, views, tau):
+    """Independent precision: one point per 1 mm voxel (the first seen over the views), brute-force distance."""
+    seen, near = set(), 0
+    for view in views:
+        for p in view:
+            key = tuple(np.floor(p / 0.001).astype(int))
+            if key not in seen:
+                seen.add(key)
+                near += np.min(np.linalg.norm(gt - p, axis=1)) <= tau
+    return near / len(seen)
+
+
+def test_precision_and_fscore_against_brute_force():
+    rng = np.random.default_rng(3)
+    gt = rng.uniform(0.0, 0.05, (1500, 3)) * [1, 1, 0]          # a 5 × 5 cm sheet at z = 0
+    on = gt[:600] + rng.normal(0, 0.0003, (600, 3))
+    off = gt[600:900] + [0, 0, 0.0035]                         # 3.5 mm above: off at 2 mm, on at 5 mm
+    views = [on, np.concatenate([off, on[:100]])]
+    records = evaluate_views(gt, views)
+    for rec, k in zip(records, (1, 2)):
+        for tau, s in ((0.002, "2mm"), (0.005, "5mm")):
+            p = _brute_precision(gt, views[:k], tau)
+            assert rec[f"precision_{s}"] == pytest.approx(p)
+            r = rec[f"coverage_{s}"]
+            assert rec[f"fscore_{s}"] == pytest.approx(2 * p * r / (p + r))
+    assert records[0]["precision_2mm"] == pytest.approx(1.0)
+    assert records[1]["precision_2mm"] < records[1]["precision_5mm"] == pytest.approx(1.0)
+
+
+def test_coverage_per_organ_against_independent_voxel_sets():
+    rng = np.random.default_rng(4)
+    gt = rng.uniform(0.0, 0.04, (3000, 3))
+    sem = np.where(gt[:, 0] < 0.01, 1, 2).astype(np.uint8)     # stem: x < 1 cm; leaf elsewhere; no flower
+    view = gt[rng.random(len(gt)) < 0.5]
+    rec = CoverageTracker(gt, gt_semantic=sem).add_view(view)
+    assert "coverage_flower_2mm" not in rec
+    for label, name in ((1, "stem"), (2, "leaf")):
+        for v, s in ((0.002, "2mm"), (0.005, "5mm")):
+            organ = {tuple(x) for x in np.floor(gt[sem == label] / v).astype(int).tolist()}
+            seen = {tuple(x) for x in np.floor(view / v).astype(int).tolist()}
+            assert rec[f"coverage_{name}_{s}"] == pytest.approx(len(organ & seen) / len(organ))
+    with pytest.raises(ValueError, match="labels"):
+        CoverageTracker(gt, gt_semantic=sem[:10])

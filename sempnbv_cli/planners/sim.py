@@ -1,0 +1,206 @@
+"""SimNBV: the predictive, organ-aware planner that chooses distance and aim by simulating each capture.
+
+Per call (docs/planners.md, "SimNBV"):
+1. What is missing. An occupancy map of the observed cloud on `sim_voxel_m` voxels (the volumetric planner's
+   map, `planners.volumetric.OccupancyMap`) gives the unknown frontier: voxels next to the observed surface
+   that no captured ray reached. Completion (model, truth or none) adds the predicted-new points P_n whose
+   voxels are neither observed nor seen free. Together they are the targets, each labelled with the organ of
+   its nearest observed point.
+2. Candidates. Every direction of the 5 × 16 grid and the top-down view, at every radius of
+   `candidate_radii_m`, looking at the plant point (`planners.candidates.rich_candidates`). A pose is
+   admissible when the camera is above the pot and keeps `clearance_m` from every observed and predicted
+   point and from the neighbours' observed points, and (checked in rank order) the arm reaches it.
+3. Simulated capture. The observed, predicted and target voxels are projected into each candidate's image at
+   the camera's resolution ÷ `sim_scale` with a z-buffer (`geometry.zbuffer`): a target counts when it is the
+   front surface of its pixel, inside the image and the depth range. Its gain is weighted by the pixel density
+   it would get at the full resolution, (2 mm · f / z)² · |cos incidence| capped at 1, by its organ's weight
+   (rarer organs weigh more, `sim_organ_weight`; `sim:whole` weighs every organ alike) and predicted targets
+   by `sim_predicted_weight`.
+4. The best admissible candidate wins. Stopping rule: when the best predicted gain is below `sim_stop_gain` of
+   the observed voxels, the result says `stop` (the episode ends there with `stop_early`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from sempnbv_cli.config.nbv import PlannerOptions
+from sempnbv_cli.geometry.voxels import pack_voxel_indices, unique_voxel_keys, unpack_voxel_keys
+from sempnbv_cli.geometry.zbuffer import project, world_to_camera
+from sempnbv_cli.planners.base import PlanContext, PlanResult
+from sempnbv_cli.planners.candidates import RichCandidates, clearance_ok, rich_candidates
+from sempnbv_cli.planners.prediction import completion_input, predict_complete, predicted_new_points
+from sempnbv_cli.planners.volumetric import OccupancyMap, rear_side_voxels
+from sempnbv_cli.planners.whole import min_camera_z
+from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
+
+#: The metric's voxel (2 mm): the pixel-density weight asks whether such a voxel would get a pixel.
+DENSITY_VOXEL_M = 0.002
+#: Organ weights are clipped to this range.
+ORGAN_WEIGHT_RANGE = (0.25, 4.0)
+#: Neighbours for the surface normals of the occupied voxels.
+NORMAL_NEIGHBOURS = 10
+#: Depth range of the simulated capture (m), as the sensor's truncation.
+NEAR_M, FAR_M = 0.05, 1.5
+
+
+@dataclass
+class Targets:
+    """What a view may still add: voxel centres xyz (T,3) m, weight (T,) and unit normals (T,3); the occupancy
+    map; the predicted-missing voxel centres (P,3) m; counts for the diagnostics."""
+
+    xyz: np.ndarray
+    weight: np.ndarray
+    normal: np.ndarray
+    omap: OccupancyMap
+    #: the observed and predicted voxels as ray-castable cubes (what hides a target)
+    blockers: OccupancyMap
+    predicted_xyz: np.ndarray
+    n_frontier: int
+    n_predicted: int
+
+
+def organ_weights(semantic: np.ndarray, exponent: float) -> dict[int, float]:
+    """Weight per organ id of the observed voxels' labels (N,): (1 / (n_organs · share)) ** exponent, clipped."""
+    labels, counts = np.unique(np.asarray(semantic), return_counts=True)
+    if len(labels) == 0 or exponent == 0:
+        return {int(lab): 1.0 for lab in labels}
+    share = counts / counts.sum()
+    w = np.clip((1.0 / (len(labels) * share)) ** exponent, *ORGAN_WEIGHT_RANGE)
+    return {int(lab): float(x) for lab, x in zip(labels, w)}
+
+
+def voxel_normals(centres_xyz: np.ndarray) -> np.ndarray:
+    """Unit normals (N,3) of voxel centres (N,3) m: the least-variance axis of each one's neighbourhood."""
+    n = len(centres_xyz)
+    if n < 3:
+        return np.tile([0.0, 0.0, 1.0], (n, 1))
+    k = min(NORMAL_NEIGHBOURS, n)
+    idx = cKDTree(centres_xyz).query(centres_xyz, k=k)[1]
+    nb = centres_xyz[idx] - centres_xyz[idx].mean(axis=1, keepdims=True)
+    _, vecs = np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))
+    return vecs[:, :, 0]
+
+
+def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, organ_exponent: float) -> Targets:
+    """The unknown frontier and the predicted-missing voxels of `ctx.observed`, weighted and with normals."""
+    v = options.sim_voxel_m
+    obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
+    omap = OccupancyMap(obs, v)
+    cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)[:, :3, 3]
+    frontier = rear_side_voxels(omap, cams)
+    pred = np.zeros((0, 3), np.int64)
+    if len(pn_xyz):
+        keys = unique_voxel_keys(pn_xyz, v)
+        keys = keys[~np.isin(keys, omap.occupied_keys, assume_unique=True)]
+        pred = unpack_voxel_keys(keys)
+        if len(pred):    # predicted surface that a captured ray went through is contradicted by observation
+            pred = pred[~omap.reaches(cams, omap.centres_m(pred)).any(axis=0)]
+    fkeys, pkeys = pack_voxel_indices(frontier), pack_voxel_indices(pred)
+    keys = np.union1d(fkeys, pkeys)
+    weight = np.where(np.isin(keys, pkeys), options.sim_predicted_weight, 1.0)
+    weight = np.where(np.isin(keys, fkeys), np.maximum(weight, 1.0), weight)
+    xyz = omap.centres_m(unpack_voxel_keys(keys))
+    occ_xyz = omap.centres_m(omap.occupied_ijk)
+    normals = np.tile([0.0, 0.0, 1.0], (len(xyz), 1))
+    if len(xyz) and len(occ_xyz):
+        occ_sem = np.asarray(ctx.observed.semantic)[cKDTree(obs).query(occ_xyz)[1]]
+        nearest = cKDTree(occ_xyz).query(xyz)[1]
+        w_organ = organ_weights(occ_sem, organ_exponent)
+        weight = weight * np.array([w_organ[int(s)] for s in occ_sem[nearest]])
+        normals = voxel_normals(occ_xyz)[nearest]
+    pred_xyz = omap.centres_m(pred)
+    blockers = OccupancyMap(np.vstack([omap.centres_m(omap.occupied_ijk), pred_xyz]), v) if len(pred) else omap
+    return Targets(xyz, weight, normals, omap, blockers, pred_xyz, len(frontier), len(pred))
+
+
+def subsample(n: int, m: int) -> np.ndarray:
+    """m evenly spread indices of 0 … n−1 (all of them if n ≤ m)."""
+    return np.arange(n) if n <= m else np.linspace(0, n - 1, m).round().astype(np.int64)
+
+
+def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, options: PlannerOptions
+                   ) -> np.ndarray:
+    """Predicted gain (K,) of each candidate: the weighted targets its simulated capture sees (inside the image
+    and the depth range, no observed or predicted voxel on the way), at the pixel density it would give them."""
+    if len(cands) == 0 or len(targets.xyz) == 0:
+        return np.zeros(len(cands))
+    pick = subsample(len(targets.xyz), options.sim_max_targets)
+    t_xyz, t_w, t_n = targets.xyz[pick], targets.weight[pick], targets.normal[pick]
+    pix, depth = project(world_to_camera(t_xyz, cands.T_world_cam), intr.K, intr.width_px, intr.height_px,
+                         NEAR_M, FAR_M)
+    seen = pix >= 0
+    c, t = np.nonzero(seen)
+    seen[c, t] = targets.blockers.reaches_pairs(cands.eyes_xyz[c], t_xyz[t])
+    ray = t_xyz[None] - cands.eyes_xyz[:, None]
+    cos = np.abs(np.einsum("ctj,tj->ct", ray, t_n)) / np.maximum(np.linalg.norm(ray, axis=2), 1e-9)
+    density = np.minimum(1.0, (DENSITY_VOXEL_M * intr.fx / np.maximum(depth, 1e-3)) ** 2 * cos)
+    return (seen * density) @ t_w * (len(targets.xyz) / len(pick))
+
+
+class SimNBVPlanner:
+    """SimNBV (spec `sim`, organ-aware; `sim:whole`, every organ alike): simulated-capture gain over the rich
+    candidates of distance and direction, with clearance and a stopping rule."""
+
+    needs_completer = True
+    needs_ground_truth = False
+
+    def __init__(self, arg: str | None = None, options: PlannerOptions | None = None) -> None:
+        if arg not in (None, "", "whole"):
+            raise ValueError(f"sim planner takes no argument or 'whole', got {arg!r}")
+        self.options = options or PlannerOptions()
+        self.whole = arg == "whole"
+        self.name = "sim:whole" if self.whole else "sim"
+
+    def candidates(self, ctx: PlanContext, targets: Targets) -> tuple[RichCandidates, dict]:
+        """The admissible rich candidates (above the pot, clear of the plant and the neighbours)."""
+        cands = rich_candidates(np.asarray(ctx.centre_world, np.float64)[None], self.options.candidate_radii_m)
+        obstacles = [targets.omap.centres_m(targets.omap.occupied_ijk), targets.predicted_xyz]
+        if ctx.obstacles_xyz is not None:
+            obstacles.append(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3))
+        high = cands.eyes_xyz[:, 2] > min_camera_z(ctx.observed.xyz)
+        clear = clearance_ok(cands.eyes_xyz, np.vstack(obstacles), self.options.clearance_m)
+        return cands.subset(high & clear), {"n_candidates": len(cands), "n_low": int((~high).sum()),
+                                            "n_blocked": int((high & ~clear).sum())}
+
+    def plan(self, ctx: PlanContext) -> PlanResult:
+        if ctx.intrinsics is None:
+            raise ValueError(f"{self.name}: PlanContext.intrinsics (the episode camera) is required")
+        t0 = time.perf_counter()
+        pn = np.zeros((0, 3))
+        obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
+        if ctx.completer is not None and len(obs):
+            inp = completion_input(obs)
+            if len(inp):
+                pred = predict_complete(ctx.completer, inp)
+                pn = predicted_new_points(pred, inp, self.options.pn_margin_m, self.options.pn_voxel_m)
+        t1 = time.perf_counter()
+        exponent = 0.0 if self.whole else self.options.sim_organ_weight
+        targets = find_targets(ctx, pn, self.options, exponent)
+        cands, info = self.candidates(ctx, targets)
+        t2 = time.perf_counter()
+        gain = simulated_gain(cands, targets, ctx.intrinsics, self.options)
+        t3 = time.perf_counter()
+        order = np.argsort(-gain, kind="stable")
+        chosen, n_tried = None, 0
+        for i in order:
+            n_tried += 1
+            if ctx.is_reachable(cands.T_world_cam[i]):
+                chosen = int(i)
+                break
+        t4 = time.perf_counter()
+        n_occ = max(1, len(targets.omap.occupied_ijk))
+        best = float(gain[chosen]) if chosen is not None else 0.0
+        info |= {"n_admissible": len(cands), "n_tried": n_tried, "n_frontier": targets.n_frontier,
+                 "n_predicted": targets.n_predicted, "n_pn": len(pn), "predicted_gain": best,
+                 "predicted_gain_share": best / n_occ, "stop": best / n_occ < self.options.sim_stop_gain}
+        if chosen is not None:
+            info |= {"radius_m": float(cands.radius_m[chosen]), "candidate": cands.label(chosen)}
+        T = None if chosen is None else cands.T_world_cam[chosen].copy()
+        return PlanResult(T, timings_s={"completion": t1 - t0, "candidates": (t2 - t1) + (t4 - t3),
+                                        "other": t3 - t2}, info=info,
+                          predicted_xyz=pn if len(pn) else None)
