@@ -1,5 +1,6 @@
 """The generic procedural stereo set, our SceneFlow stand-in: random textured shapes in front of a textured
-background plane, ray-cast analytically as an exact rectified pair with ground-truth left-view disparity.
+background plane, ray-cast exactly (render/primitives.py, the analytic caster) as a rectified pair with
+ground-truth left-view disparity.
 
 Scenes live in the left camera frame (OpenCV: x right, y down, z forward); the right camera sits at
 (baseline_m, 0, 0), so `T_world_cam` of every pair is the identity. The camera, baseline and disparity range are
@@ -35,6 +36,8 @@ from sempnbv_cli.errors import InputError
 from sempnbv_cli.executors import ExecutorSpec, Unit, run_units
 from sempnbv_cli.io.atomic import atomic_path, write_text
 from sempnbv_cli.io.hdf5 import STEREO, H5Writer, open_dataset
+from sempnbv_cli.render.primitives import bounding_radius_m, cast_primitives
+from sempnbv_cli.render.rays import camera_directions
 from sempnbv_cli.render.shading import add_sensor_noise
 from sempnbv_cli.render.texture import fractal_noise
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics, intrinsics_preset
@@ -88,7 +91,7 @@ class Shape:
 
     @property
     def bounding_radius_m(self) -> float:
-        return float(self.half_m[0]) if self.kind == "sphere" else float(np.linalg.norm(self.half_m))
+        return bounding_radius_m(self)
 
 
 @dataclass(frozen=True)
@@ -105,13 +108,8 @@ def camera(recipe: StereoGenericRecipe) -> CameraIntrinsics:
 
 
 def pixel_rays(intr: CameraIntrinsics) -> np.ndarray:
-    """Directions (H·W,3) float64 (x/z, y/z, 1) through the pixel centres, row-major."""
-    u = (np.arange(intr.width_px) + 0.5 - intr.cx) / intr.fx
-    v = (np.arange(intr.height_px) + 0.5 - intr.cy) / intr.fy
-    d = np.ones((intr.height_px, intr.width_px, 3))
-    d[..., 0] = u[None, :]
-    d[..., 1] = v[:, None]
-    return d.reshape(-1, 3)
+    """Directions (H·W,3) float64 (x/z, y/z, 1) through the pixel centres, row-major (the renderer's grid)."""
+    return np.ascontiguousarray(camera_directions(intr, "float64").reshape(-1, 3))
 
 
 def _frame_from_normal(normal: np.ndarray, spin: float) -> np.ndarray:
@@ -218,82 +216,10 @@ def sample_scene(rng: np.random.Generator, recipe: StereoGenericRecipe, intr: Ca
     return GenericScene(tuple(shapes), light / np.linalg.norm(light), float(rng.uniform(0.25, 0.5)))
 
 
-def _ray_bounds(shape: Shape, origin: np.ndarray) -> tuple[float, float, float, float] | None:
-    """Conservative (x/z, y/z) box of the directions from `origin` that can hit `shape` (None: any ray may):
-    the extremes of x/z and y/z over the shape's bounding cube lie at its corners."""
-    if shape.kind == "plane":
-        return None
-    r = shape.bounding_radius_m
-    rel = shape.centre_m - origin
-    if rel[2] - r <= 0:
-        return None
-    corners = rel + r * np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-    x, y = corners[:, 0] / corners[:, 2], corners[:, 1] / corners[:, 2]
-    return x.min(), x.max(), y.min(), y.max()
-
-
-def intersect(shape: Shape, origin: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First hit of rays origin + t·dirs (dirs (M,3) with z = 1, so t is depth for a z = 0 origin) with `shape`.
-    Returns t (M,) float64 (inf: no hit) and the unit normal (M,3) float64 at the hit (outward, or the plane's z)."""
-    rel = origin - shape.centre_m
-    t = np.full(len(dirs), np.inf)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if shape.kind in ("plane", "rect", "ellipse"):
-            n = shape.axes[:, 2]
-            tp = -(rel @ n) / (dirs @ n)
-            hit = np.isfinite(tp) & (tp > 0)
-            if shape.kind != "plane":
-                local = (rel + tp[:, None] * dirs) @ shape.axes[:, :2]
-                a, b = shape.half_m[0], shape.half_m[1]
-                inside = ((np.abs(local[:, 0]) <= a) & (np.abs(local[:, 1]) <= b) if shape.kind == "rect"
-                          else (local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1.0)
-                hit &= inside
-            t[hit] = tp[hit]
-            return t, np.broadcast_to(n, dirs.shape)
-        if shape.kind == "sphere":
-            r = shape.half_m[0]
-            a = np.einsum("ij,ij->i", dirs, dirs)
-            b = dirs @ rel
-            disc = b * b - a * (rel @ rel - r * r)
-            ts = (-b - np.sqrt(disc)) / a
-            hit = (disc >= 0) & (ts > 0)
-            t[hit] = ts[hit]
-            normal = (rel + np.where(hit, ts, 0.0)[:, None] * dirs) / r
-            return t, normal
-        # box: slab test in the box frame
-        o_l, d_l = rel @ shape.axes, dirs @ shape.axes
-        t1, t2 = (-shape.half_m - o_l) / d_l, (shape.half_m - o_l) / d_l
-        lo, hi = np.minimum(t1, t2), np.maximum(t1, t2)
-        near, far = lo.max(axis=1), hi.min(axis=1)
-        hit = (near <= far) & (near > 0)
-        t[hit] = near[hit]
-        face = lo.argmax(axis=1)
-        n_local = np.zeros_like(d_l)
-        n_local[np.arange(len(d_l)), face] = -np.sign(d_l[np.arange(len(d_l)), face])
-        return t, n_local @ shape.axes.T
-
-
 def cast(scene: GenericScene, origin: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Nearest hit of each ray: t (M,) float64 (inf: none), shape index (M,) int16 (−1: none), normal (M,3)."""
-    m = len(dirs)
-    t_best = np.full(m, np.inf)
-    index = np.full(m, -1, dtype=np.int16)
-    normal = np.zeros((m, 3))
-    dx, dy = np.ascontiguousarray(dirs[:, 0]), np.ascontiguousarray(dirs[:, 1])
-    for k, shape in enumerate(scene.shapes):
-        bounds = _ray_bounds(shape, origin)
-        if bounds is None:
-            sel = np.arange(m)
-        else:
-            x0, x1, y0, y1 = bounds
-            sel = np.flatnonzero((dx >= x0) & (dx <= x1) & (dy >= y0) & (dy <= y1))
-            if len(sel) == 0:
-                continue
-        t, n = intersect(shape, origin, dirs[sel])
-        closer = t < t_best[sel]
-        idx = sel[closer]
-        t_best[idx], index[idx], normal[idx] = t[closer], k, n[closer]
-    return t_best, index, normal
+    """Nearest hit of each ray through the analytic caster of render/: t (M,) float64 (inf: none), shape index
+    (M,) int16 (−1: none), normal (M,3)."""
+    return cast_primitives(scene.shapes, origin, dirs)
 
 
 def _fade(feature_m: float, footprint_m: np.ndarray, full_at: float = 2.0) -> np.ndarray:

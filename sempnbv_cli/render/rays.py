@@ -16,10 +16,11 @@ from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
 
 
 @lru_cache(maxsize=8)
-def _camera_directions_h(width_px: int, height_px: int, fx: float, fy: float, cx: float, cy: float
-                         ) -> np.ndarray:
-    """Homogeneous camera-frame directions (H·W, 4) float32: [(u+0.5−cx)/fx, (v+0.5−cy)/fy, 1, 1]."""
-    d = np.empty((height_px, width_px, 4), dtype=np.float32)
+def _camera_directions_h(width_px: int, height_px: int, fx: float, fy: float, cx: float, cy: float,
+                         dtype: str = "float32") -> np.ndarray:
+    """Homogeneous camera-frame directions (H·W, 4) `dtype`: [(u+0.5−cx)/fx, (v+0.5−cy)/fy, 1, 1], computed
+    in float64 and stored in `dtype`."""
+    d = np.empty((height_px, width_px, 4), dtype=dtype)
     d[..., 0] = ((np.arange(width_px) + 0.5 - cx) / fx)[None, :]
     d[..., 1] = ((np.arange(height_px) + 0.5 - cy) / fy)[:, None]
     d[..., 2:] = 1.0
@@ -28,10 +29,12 @@ def _camera_directions_h(width_px: int, height_px: int, fx: float, fy: float, cx
     return d
 
 
-def camera_directions(intrinsics: CameraIntrinsics) -> np.ndarray:
-    """Camera-frame ray directions (H,W,3) float32 with z = 1 (a read-only view of a cached grid)."""
+def camera_directions(intrinsics: CameraIntrinsics, dtype: str = "float32") -> np.ndarray:
+    """Camera-frame ray directions (H,W,3) with z = 1 (a read-only view of a cached grid): float32 for the
+    mesh backend, float64 for the exact analytic caster (`primitives`)."""
     i = intrinsics
-    d = _camera_directions_h(i.width_px, i.height_px, float(i.fx), float(i.fy), float(i.cx), float(i.cy))
+    d = _camera_directions_h(i.width_px, i.height_px, float(i.fx), float(i.fy), float(i.cx), float(i.cy),
+                             dtype)
     return d[:, :3].reshape(i.height_px, i.width_px, 3)
 
 

@@ -194,3 +194,35 @@ def test_recipe_validation():
         StereoGenericRecipe(feature_px=(5.0, 2.0))
     with pytest.raises(ValueError, match="background_depth_m"):
         StereoGenericRecipe(background_depth_m=(0.5, 2.0))
+
+
+def test_depth_agrees_with_the_mesh_renderer_on_a_box_before_a_plane():
+    """The analytic caster of the generic set and the Embree mesh renderer see the same box and tilted plane
+    (both exact as triangles): same surface per pixel, same planar depth up to float32 vertices and hits."""
+    from sempnbv_cli.geometry import LabeledMesh
+    from sempnbv_cli.render import RaycastRenderer
+    from sempnbv_cli.render.primitives import cast_primitives
+
+    intr = camera(SMALL)
+    rng = np.random.default_rng(5)
+    q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    box_axes = q * np.sign(np.linalg.det(q))
+    plane_axes = np.linalg.qr(np.array([[1.0, 0, 0.2], [0, -1.0, 0.1], [0, 0, -1.0]]))[0]
+    plane = Shape("plane", np.array([0.0, 0, 1.0]), plane_axes, np.zeros(3), _texture(), 0)
+    box = Shape("box", np.array([0.03, -0.02, 0.35]), box_axes, np.array([0.08, 0.05, 0.06]), _texture(), 1)
+    t, index, _ = cast_primitives((plane, box), np.zeros(3), pixel_rays(intr))
+
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    box_faces = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                 [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+    box_mesh = LabeledMesh(box.centre_m + (corners * box.half_m) @ box.axes.T, box_faces, [1] * 12, [0] * 12)
+    u, v = plane.axes[:, 0] * 5.0, plane.axes[:, 1] * 5.0
+    quad = np.array([plane.centre_m - u - v, plane.centre_m + u - v, plane.centre_m + u + v, plane.centre_m - u + v])
+    plane_mesh = LabeledMesh(quad, [[0, 1, 2], [0, 2, 3]], [0, 0], [0, 0])
+    hits = RaycastRenderer([plane_mesh, box_mesh], [0, 1], nthreads=1).cast(np.eye(4), intr)
+    mesh_index = np.where(np.isfinite(hits.t_m), hits.geometry.astype(np.int64), -1).reshape(-1)
+
+    assert (index == 1).mean() > 0.05 and (index == 0).mean() > 0.3
+    same = mesh_index == index
+    assert (~same).sum() <= 0.002 * len(index)      # at most a ray grazing an edge within float32 rounding
+    np.testing.assert_allclose(hits.t_m.reshape(-1)[same], t[same], atol=1e-5)
