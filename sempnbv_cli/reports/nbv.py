@@ -490,7 +490,7 @@ def _oracle(d: _Data, out: Path, figures: list[Path]) -> str | None:
     return ("## Oracle and the greedy bound\n\n![oracle](oracle_bounds.png)\n\nThe greedy ground-truth oracle over "
             "the reachable 5 × 16 grid (top-down first) is an achievable curve; OPT_k is at most greedy/(1 − 1/e) "
             "(residual form with the forced first view) and at most the data-dependent online bound "
-            "(reference/nbv-planners.md §10). Means over plants × seeds." + table)
+            "(docs/evaluation.md, bounds). Means over plants × seeds." + table)
 
 
 #: Planning-time components of steps.csv (seconds per view); they add up to plan_s.
@@ -545,6 +545,11 @@ def _planning_time(d: _Data, out: Path, figures: list[Path]) -> str | None:
             "GPU workstation.\n\n" + _table(header, rows))
 
 
+#: How the system-time section names the paper's planners of PAPER_SYSTEM_S.
+_PAPER_SYSTEM_NAMES = {"even:11": "even-space 8", "whole": "WholeNBV 8", "semp": "SemP-NBV 8",
+                       "even:4": "even-space 20 = `even:4`"}
+
+
 def _system_time(d: _Data) -> str | None:
     if not d.planners:
         return None
@@ -554,10 +559,10 @@ def _system_time(d: _Data) -> str | None:
         rows.append([p, _fmt(float(np.nanmean(d.values(p, "views"))), 0), _ci(d.values(p, "system_s")),
                      _fmt(float(np.nanmedian(d.values(p, "plan_s_median"))), 2),
                      _fmt(float(np.nanmean(d.values(p, "motion_s"))), 1), _fmt(paper) if paper else "–"])
-    return ("## System time per plant (modelled)\n\nCalibrated model (robot.md §7): per-plant and per-view overheads "
-            "fitted to the paper's even-space figures, plus the measured planning time and the modelled joint "
-            "moves (2.14 rad/s, 10 rad/s², IK). Paper: 100.2 s (even-space 8), 145.7 s (WholeNBV 8), 177.1 s "
-            "(SemP-NBV 8), 234.2 s (even-space 20 = `even:4`).\n\n"
+    quoted = ", ".join(f"{PAPER_SYSTEM_S[p]} s ({name})" for p, name in _PAPER_SYSTEM_NAMES.items())
+    return ("## System time per plant (modelled)\n\nCalibrated model (docs/robot.md, timing model): per-plant and "
+            "per-view overheads fitted to the paper's even-space figures, plus the measured planning time and the "
+            f"modelled joint moves (2.14 rad/s, 10 rad/s², IK). Paper: {quoted}.\n\n"
             + _table(["planner", "views", "system s (modelled)", "plan s / view (median)", "moves s",
                       "paper s"], rows))
 

@@ -61,3 +61,15 @@ def test_sections_without_data_are_left_out_with_a_note(tmp_path):
     assert len(tables.episodes) == 4 and tables.bounds == []
     with pytest.raises(InputError, match="not an NBV run folder"):
         write_report([tmp_path / "missing"], tmp_path / "rep2")
+
+
+def test_system_time_quotes_the_paper_values_module(tmp_path, monkeypatch):
+    from sempnbv_cli.paper_values import PAPER_SYSTEM_S
+
+    a = write_run(tmp_path / "a", ["even:11", "whole"])
+    st = write_report([a], tmp_path / "rep").markdown.read_text().split("## System time")[1].split("## ")[0]
+    assert ("Paper: 100.2 s (even-space 8), 145.7 s (WholeNBV 8), 177.1 s (SemP-NBV 8), 234.2 s "
+            "(even-space 20 = `even:4`).") in st
+    monkeypatch.setitem(PAPER_SYSTEM_S, "whole", 999.9)
+    st = write_report([a], tmp_path / "rep2").markdown.read_text().split("## System time")[1].split("## ")[0]
+    assert "999.9 s (WholeNBV 8)" in st and "| whole |" in st and "999.9 |" in st
