@@ -1,5 +1,6 @@
-"""Reconstruction metrics of NBV episodes (world-anchored observed voxels, GT coverage, efficiency), oracle
-bounds and report summaries."""
+"""Metrics: reconstruction metrics of NBV episodes (world-anchored observed voxels, GT coverage, efficiency;
+`coverage`), the oracle's upper bounds (`bounds`), stereo disparity metrics (`stereo`) and the report
+summaries (`summary`)."""
 
 from sempnbv_cli.eval.bounds import GREEDY_RATIO, greedy_bound, online_bound
 from sempnbv_cli.eval.coverage import METRIC_VOXELS_M, CoverageTracker, evaluate_views, voxel_suffix

@@ -1,5 +1,6 @@
-"""Renderers: organ-coloured previews (`preview`) and the sensor renderer backends (raycast; pyrender later)
-producing RenderedFrame."""
+"""Rendering: the sensor renderer backends that turn labelled meshes into RenderedFrame (`raycast`, Open3D
+Embree, the default; `pyrender`, optional), the analytic caster of the generic stereo set (`primitives`),
+pinhole rays, materials, shading and texture, and organ-coloured previews and contact sheets."""
 
 from sempnbv_cli.render.backends import DEFAULT_BACKEND, RENDER_BACKENDS, Renderer, make_renderer
 from sempnbv_cli.render.frame import RenderedFrame

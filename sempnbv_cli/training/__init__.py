@@ -1,6 +1,5 @@
-"""Training and evaluation of the completion model.
-
-`completion` (train-completion: loop, validation, resume), `schedules` (LR / BN-momentum schedules, AdamW
-groups), `evaluate` (eval-completion: the paper's Table I with a trivial baseline), `figures`. The
-checkpoint format lives with the model, in `sempnbv_cli.models.completion.checkpoint`.
+"""Training and evaluation of both networks: the completion and stereo training stages, their schedules,
+multi-process (DDP) plumbing and shared helpers, and the evaluations behind the paper's Table I
+(`evaluate`, eval-completion) and Table II (`stereo_eval`, eval-stereo), plus the completion figure. The
+checkpoint formats live with the models (`sempnbv_cli.models`).
 """
