@@ -56,7 +56,7 @@ stereo_generic:
   width_px: 640
   height_px: 360
 stereo_train:
-  # the paper's fine-tuning (§IV.B, reference/stereo.md §1.3): Selective-IGEV, 6K steps at batch 40, OneCycle
+  # the paper's fine-tuning (§IV.B; docs/stereo.md, training): Selective-IGEV, 6K steps at batch 40, OneCycle
   # lr 3e-4, weight decay 1e-5, 22 / 32 iterations, upstream's y-jitter; crops of the 640 × 360 pairs (upstream
   # 320 × 736 does not fit). A multi-GPU job (--device cuda); start from a checkpoint with --init-from.
   model: paper

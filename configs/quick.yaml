@@ -26,7 +26,7 @@ dataset:
     pairs_per_scene: 12
 completion_train:
   # tiny AdaPoinTr (1.79 M parameters, 256 queries × 4 points + the input) from scratch in ≤ 30 min
-  # (reference/completion.md §8): 1,368 train pairs / 8 = 171 steps × ≈ 1.4 s (one thread, Chamfer on all
+  # (docs/completion.md, training): 1,368 train pairs / 8 = 171 steps × ≈ 1.4 s (one thread, Chamfer on all
   # 16,384 points) ≈ 4 min per epoch with validation on 100 val pairs. One thread: on 2 shared cores a 2-thread
   # run collapsed to < 1/3 of its speed when another job held a core. Cosine with a higher lr than the paper's.
   # Pilots (val CD-l1 on 60 pairs after 6 epochs): Chamfer on 8,192 random points 4.71, on all points 4.60;

@@ -1,4 +1,4 @@
-"""One NBV episode: a plant, a planner and a seed (reference/nbv-planners.md §6, §8; robot.md §7).
+"""One NBV episode: a plant, a planner and a seed (docs/evaluation.md; docs/robot.md, system time).
 
 View 0 is the top-down view 0.40 m above the plant point (every planner). Then, per view: plan → reachability
 (arm model) → move (joint-motion time through IK, nearest branch by default) → capture (ground-truth depth,

@@ -5,7 +5,7 @@ all looking at the plant point. Each is rendered once (GT depth, target instance
 when its voxel at the finest metric size holds a point of some candidate capture (the GT set of
 `coverage_visible_*`). The same captures give S_c = voxels(capture c) ∩ GT voxels, from which the greedy
 coverage curve (top-down view forced first, then the reachable grid poses) and its upper bounds on the
-optimal k-view coverage follow (reference/nbv-planners.md §10, eval.bounds).
+optimal k-view coverage follow (docs/evaluation.md, eval.bounds).
 """
 
 from __future__ import annotations

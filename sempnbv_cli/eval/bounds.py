@@ -1,4 +1,4 @@
-"""Upper bounds on the optimal k-view coverage from the greedy oracle (reference/nbv-planners.md §10).
+"""Upper bounds on the optimal k-view coverage from the greedy oracle (docs/evaluation.md, oracle bounds).
 
 Coverage f(A) = |∪_{c∈A} S_c| over a fixed candidate set is monotone submodular, so the greedy sequence G_k
 satisfies f(G_k) ≥ (1 − 1/e)·OPT_k (Nemhauser–Wolsey–Fisher 1978): OPT_k ≤ f(G_k)/(1 − 1/e). With a forced

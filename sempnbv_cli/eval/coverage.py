@@ -1,4 +1,4 @@
-"""Per-view reconstruction metrics on the world-anchored voxel grid (reference/nbv-planners.md §8).
+"""Per-view reconstruction metrics on the world-anchored voxel grid (docs/evaluation.md).
 
 Voxel index = floor(xyz / v) with the world origin as grid origin, so adding far-away points never changes
 the counts inside a region and the observed set only grows as views are fused. Per voxel size v (keys end

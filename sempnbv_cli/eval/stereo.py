@@ -1,4 +1,4 @@
-"""Stereo disparity metrics of the paper's Table II (reference/stereo.md §1.4): Bad-x rates and EPE.
+"""Stereo disparity metrics of the paper's Table II (docs/stereo.md, Table II): Bad-x rates and EPE.
 
 Per image, the evaluated pixels are those with a finite ground truth 0 < gt < max_disparity_px (OpenStereo's
 mask), optionally intersected with the dataset's `valid` mask and a caller mask (e.g. plant pixels). A missing

@@ -1,6 +1,6 @@
 """Projection of world points into a pinhole camera and back-projection of depth images.
 
-Conventions (DESIGN.md §4): OpenCV camera (x right, y down, z forward); `T_world_cam` (4,4) maps camera
+Conventions (docs/architecture.md): OpenCV camera (x right, y down, z forward); `T_world_cam` (4,4) maps camera
 to world; depth is planar z in metres with 0 = no measurement; pixel (v, u) has its centre at
 (u + 0.5, v + 0.5), the convention of Open3D `create_rays_pinhole`.
 """

@@ -5,7 +5,7 @@ flips every point q across the sphere of radius R (q' = q·(2R/‖q‖ − 1), s
 origin and takes the convex hull (`Qhull::ComputeConvexHull`, options "Qt"; "QJ" only with joggle_inputs). The
 visible points are the hull vertices other than the origin. R is an absolute flip radius in the cloud's units
 (visibility depends only on R/‖q‖); it must be positive. scipy's `ConvexHull` always adds "Qt", so the numpy
-flip below followed by scipy's hull gives the same vertex set (reference/nbv-planners.md §2).
+flip below followed by scipy's hull gives the same vertex set (docs/planners.md, HPR).
 
 Speed: hulls are the whole cost (≈ 2–4 µs per hull vertex; the flip is < 1 ms for 16k points). We first
 run Qhull with "Q0" (no facet merging, ≈ 15–20 % cheaper). On the random, plant-like and planner clouds of
@@ -17,7 +17,7 @@ of points do that (symmetric quadruples are coplanar after the flip), so `HPRCac
 Caveats: exact duplicate points give only one hull vertex (deduplicate or voxelise first); a point exactly
 at the camera has no flip and is reported visible; if the default hull fails too (fewer than 4 points, flat
 input), it is retried with "QJ" (Open3D's joggle_inputs), and if that fails every point is reported visible
-(the project decision of reference §2.5).
+(docs/planners.md, HPR).
 """
 
 from __future__ import annotations

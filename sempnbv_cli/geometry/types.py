@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Semantic ids (DESIGN.md §4).
+#: Semantic ids (docs/architecture.md, frames and units).
 BACKGROUND, STEM, LEAF, FLOWER = 0, 1, 2, 3
 LABEL_NAMES = {BACKGROUND: "background", STEM: "stem", LEAF: "leaf", FLOWER: "flower"}
 #: RGB colours (0-255) used for organ-coloured figures and PLY vertex colours.

@@ -1,4 +1,4 @@
-"""PCA view candidates of WholeNBV/SemP-NBV (reference/nbv-planners.md §4.3, the authors' `pca`).
+"""PCA view candidates of WholeNBV/SemP-NBV (docs/planners.md, the authors' `pca`).
 
 The three principal axes e0, e1, e2 of P_n plus the four diagonals e0 ± e1 ± e2 (each given the mean
 eigenvalue) are sorted by eigenvalue, largest first (ties among the diagonals: later one first, as the

@@ -1,4 +1,4 @@
-"""Ground-truth greedy oracle (reference/nbv-planners.md §10): the upper anchor of the planner comparison.
+"""Ground-truth greedy oracle (docs/planners.md, oracle): the upper anchor of the planner comparison.
 
 Candidates: the 80 poses of the paper's even-space grid, the top-down view and
 `options.oracle_extra_candidates` random hemisphere poses (drawn once per episode), all looking at the

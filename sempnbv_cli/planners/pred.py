@@ -1,4 +1,4 @@
-"""Pred-NBV planners (reference/nbv-planners.md §1, §3).
+"""Pred-NBV planners (docs/planners.md, Pred-NBV).
 
 `PredNBVPlanner` ('pred:r100', 'pred:r1000', 'pred:r10000'): the SemP-NBV paper's Pred-NBV-rR baselines, i.e.
 WholeNBV's PCA candidates and scoring with one constant, absolute HPR radius R (m) instead of the search.

@@ -1,4 +1,4 @@
-"""Completion input and predicted-new points P_n of the predictive planners (reference/nbv-planners.md §4.1–4.2).
+"""Completion input and predicted-new points P_n of the predictive planners (docs/planners.md, WholeNBV).
 
 Input pipeline (the authors' `PredictPointCloud`): voxel-downsample at 2.5 mm, keep points with at least 4
 other points within 2.5 cm, FPS to 2,000 points → P_i; `Completer.predict(P_i)` → P_p (16,384 points).

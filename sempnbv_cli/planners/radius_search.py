@@ -1,4 +1,4 @@
-"""HPR radius search and candidate scoring of WholeNBV/SemP-NBV (reference/nbv-planners.md §4.4–4.6, §4.8).
+"""HPR radius search and candidate scoring of WholeNBV/SemP-NBV (docs/planners.md, HPR radius search).
 
 Occluders are P_i ∪ P_n (P_i first); the visible predicted-new set V(v, R) of view v is the HPR vertices with
 index ≥ |P_i|, mapped into P_n. For the two opposite views (v1, v2) of one PCA axis the loss at a shared

@@ -2,7 +2,7 @@
 
 Spec `random` draws a fresh pose on the hemisphere of radius `ctx.radius_m` around `ctx.centre_world`,
 looking at the centre, resampling until the arm can reach it (bounded tries). Spec `random:grid` draws
-instead from the 80 poses of the paper's even-space grid not captured yet (reference/nbv-planners.md §9:
+instead from the 80 poses of the paper's even-space grid not captured yet (docs/planners.md, random:
 "random views from the same candidate set").
 """
 

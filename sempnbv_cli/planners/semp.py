@@ -1,5 +1,5 @@
 """SemP-NBV: the WholeNBV pipeline per organ segment, then the organ with the largest new-point ratio
-(reference/nbv-planners.md §5).
+(docs/planners.md, SemP-NBV).
 
 Segments are the fused target cloud's semantic classes 1 stem, 2 leaf, 3 flower with at least
 `options.min_segment_points` points (a scene labelled `whole` has only class 2, so SemP-NBV is WholeNBV

@@ -1,4 +1,4 @@
-"""Volumetric information-gain baseline (classic, no learning; reference/nbv-planners.md §9, Isler et al. 2016).
+"""Volumetric information-gain baseline (classic, no learning; docs/planners.md, Isler et al. 2016).
 
 Occupancy map on the world-anchored grid (`options.volumetric_voxel_m`): voxels holding observed points are
 occupied; a voxel is free when a ray from some captured camera reaches its centre before any occupied

@@ -1,4 +1,4 @@
-"""WholeNBV: the predictive PCA planner on the whole observed plant (reference/nbv-planners.md §4).
+"""WholeNBV: the predictive PCA planner on the whole observed plant (docs/planners.md, WholeNBV).
 
 Per call: P_i = completion input of the whole fused target cloud (project decision §4) → P_p = completion →
 P_n → 14 PCA candidates around mean(P_n) at the episode's camera distance → per-axis HPR radius search →

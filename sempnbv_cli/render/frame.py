@@ -1,4 +1,4 @@
-"""RenderedFrame: one stereo capture with ground truth (DESIGN.md §4)."""
+"""RenderedFrame: one stereo capture with ground truth (docs/architecture.md, RenderedFrame)."""
 
 from __future__ import annotations
 

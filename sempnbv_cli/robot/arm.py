@@ -1,8 +1,8 @@
-"""The xArm6 of the NBV episodes: mounted upside down above the plant, camera on the flange (reference/robot.md).
+"""The xArm6 of the NBV episodes: mounted upside down above the plant, camera on the flange (docs/robot.md).
 
 The base sits `mount_height_m` above the plant centre, turned 180° about y (base +z = world −z), as in the
 authors' `upside_down_xarm6.urdf.xacro`. The camera optical centre is the flange origin and its optical axis
-(OpenCV +z) the flange +z; no tool offset is modelled (reference §4). Camera poses are used as given, full 6-D:
+(OpenCV +z) the flange +z; no tool offset is modelled (docs/robot.md). Camera poses are used as given, full 6-D:
 the roll about the optical axis is set by J6 alone (the flange origin lies on the J6 axis, range ±2π), so roll
 never changes reachability, only q6 and hence the motion time.
 """
@@ -200,7 +200,7 @@ def lift_on_meridian(is_reachable: Callable[[np.ndarray], bool], centre_world: n
                      phi_rad: float, theta_rad: float, target_world: np.ndarray | None = None,
                      step_rad: float = math.radians(1.0)) -> tuple[np.ndarray | None, float]:
     """The grid pose (φ, θ) on the sphere about `centre_world`, moved up its meridian (smaller polar angle φ)
-    in `step_rad` steps until reachable (project decision, reference/nbv-planners.md §7).
+    in `step_rad` steps until reachable (docs/planners.md, even-space).
 
     The camera looks at `target_world` (default the centre). Returns (T_world_cam (4,4) or None if no polar
     angle down to 0 is reachable, how far it moved in rad).

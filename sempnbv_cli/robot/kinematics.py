@@ -1,6 +1,6 @@
 """xArm6 kinematics in its own base frame: the UFACTORY DH table, batched FK, Jacobian and a bounded IK solver.
 
-Frames follow standard DH (reference/robot.md §1): A_i = Rz(q_i + θ_i) · Tz(d_i) · Tx(a_i) · Rx(α_i); the flange
+Frames follow standard DH (docs/robot.md, kinematics): A_i = Rz(q_i + θ_i) · Tz(d_i) · Tx(a_i) · Rx(α_i); the flange
 (`link_eef`, no tool offset) is frame 6. Everything here is in the arm base frame, metres and radians; the
 mounting (upside down above the plant) lives in `robot.arm`.
 """
@@ -29,7 +29,7 @@ Q_UPPER_RAD = np.array([2 * math.pi, 2.0944, 0.19198, 2 * math.pi, math.pi, 2 * 
 #: Joints whose range spans 4π, so q ± 2π is the same pose (J1, J4, J6).
 WRAP_JOINTS = np.array([0, 3, 5])
 
-#: Acceptance tolerance of an IK solution (reference §5: 0.1 mm and 1 mrad).
+#: Acceptance tolerance of an IK solution (docs/robot.md, IK: 0.1 mm and 1 mrad).
 POS_TOL_M = 1e-4
 ROT_TOL_RAD = 1e-3
 #: The solver keeps iterating a seed until it is this tight (quadratic convergence makes it nearly free).

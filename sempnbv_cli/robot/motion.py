@@ -1,4 +1,4 @@
-"""Joint-move time: the trapezoidal velocity profile that TOTG gives a straight joint path (reference §7)."""
+"""Joint-move time: the trapezoidal velocity profile that TOTG gives a straight joint path (docs/robot.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Calibrated system-time model of an episode, always labelled "modelled" (reference/robot.md §7).
+"""Calibrated system-time model of an episode, always labelled "modelled" (docs/robot.md, system time).
 
 Joint motion alone explains only ≈ 1 s of the paper's ≈ 12 s per view, so the model adds a per-plant and a
 per-view overhead (gantry, settle/capture waits, rendering, cloud fusion, logging) fitted so that the

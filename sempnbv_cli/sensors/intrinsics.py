@@ -1,4 +1,4 @@
-"""Pinhole camera intrinsics and the named presets (reference: plants-and-rendering.md §5–6, stereo.md §2).
+"""Pinhole camera intrinsics and the named presets (docs/rendering.md, stereo rig).
 
 Convention: OpenCV pinhole, pixel (row v, column u) has its centre at (u + 0.5, v + 0.5) in continuous image
 coordinates, so cx = W/2, cy = H/2 is the exact image centre (this is what Open3D `create_rays_pinhole` uses).

@@ -55,7 +55,7 @@ def test_visibility_grows_with_radius_and_is_scale_invariant():
     pts = _leaves(30, 100, rng)
     cam = np.array([0.0, 0.0, 0.6])
     counts = [len(hidden_point_removal(pts, cam, r)) for r in (1.0, 10.0, 100.0, 1e4)]
-    assert counts == sorted(counts) and counts[-1] > 2 * counts[0]       # reference §2.3
+    assert counts == sorted(counts) and counts[-1] > 2 * counts[0]       # larger R, more visible
     np.testing.assert_array_equal(hidden_point_removal(pts, cam, 50.0),
                                   hidden_point_removal(3.0 * pts, 3.0 * cam, 150.0))
 

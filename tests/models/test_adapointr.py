@@ -21,7 +21,7 @@ from sempnbv_cli.models.completion import (
 torch.set_num_threads(1)
 
 PAPER_PARAMETERS = 32_494_657
-"""reference/completion.md §2: parameters of upstream AdaPoinTr (PCN config), measured on upstream code."""
+"""Parameters of upstream AdaPoinTr (PCN config), measured on upstream code."""
 
 PAPER_MODULE_PARAMETERS = {
     "base_model.grouper": 29_792, "base_model.pos_embed": 50_048, "base_model.input_proj": 263_040,
@@ -29,12 +29,12 @@ PAPER_MODULE_PARAMETERS = {
     "base_model.mlp_query": 2_495_872, "base_model.decoder": 15_395_328, "base_model.query_ranking": 67_073,
     "decode_head": 442_976, "increase_dim": 1_445_888, "reduce_map": 542_208,
 }
-"""reference/completion.md §2, per top-level module."""
+"""The same, per top-level module (measured on upstream code)."""
 
 
 def _official_layout() -> dict[str, tuple[int, ...]]:
     """State-dict keys and shapes of the official AdaPoinTr PCN checkpoint, written out from
-    reference/completion.md §2 and §7 (widths 384 / MLP 768 / hard-coded 1024, 512 queries × 32 points,
+    upstream's PCN config (widths 384 / MLP 768 / hard-coded 1024, 512 queries × 32 points,
     upstream Sequential indices), independently of the model code."""
     e, hid, g = 384, 768, 1024
     sd: dict[str, tuple[int, ...]] = {}
@@ -220,7 +220,7 @@ def test_tiny_output_shapes_and_dtypes(tiny):
 def test_paper_output_shapes_and_gradients_match_upstream(paper):
     """Eval: 512 centres and 512 × 32 points; training: 64 denoise centres × 32 points. After one backward of
     the training loss exactly upstream's dead parameters lack a gradient: ``encoder.norm`` (never applied) and
-    ``query_ranking`` (argsort only, issue #137), as measured on upstream code (reference §2.5)."""
+    ``query_ranking`` (argsort only, issue #137), as measured on upstream code."""
     x = _cloud(1, seed=4)
     paper.eval()
     with torch.no_grad():

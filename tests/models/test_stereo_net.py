@@ -74,7 +74,7 @@ def test_eval_mode_returns_the_last_iterate_only():
 def test_parameter_counts_of_tiny_and_paper_and_paper_forward():
     tiny, paper = _model("tiny"), _model("paper")
     assert 1.0e6 <= n_params(tiny) <= 4.0e6
-    assert 12.6e6 <= n_params(paper) <= 13.6e6          # Selective-IGEV: 13.14 M (reference/stereo.md §1.2)
+    assert 12.6e6 <= n_params(paper) <= 13.6e6          # Selective-IGEV: 13.14 M (docs/stereo.md)
     cfg = STEREO_CONFIGS["paper"]
     assert (cfg.max_disp, cfg.hidden_dim, cfg.gru_levels, cfg.gru_type) == (192, 128, 3, "selective")
     assert (cfg.train_iters, cfg.valid_iters) == (22, 32)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-# The URDF joint origins of xarm6_default_kinematics.yaml (reference/robot.md §1): x, y, z, roll, pitch, yaw.
+# The URDF joint origins of xarm6_default_kinematics.yaml (docs/robot.md, kinematics): x, y, z, roll, pitch, yaw.
 URDF_ORIGINS = [
     (0.0, 0.0, 0.267, 0.0, 0.0, 0.0),
     (0.0, 0.0, 0.0, -math.pi / 2, 0.0, 0.0),

@@ -31,7 +31,7 @@ def _roll(T, angle):
 
 
 def _authors_rpy_pose(eye, target):
-    """`XARM6MoveIt::move_and_look_at` (reference §4): yaw = atan2(d_y, d_x) − π/2, pitch 0,
+    """`XARM6MoveIt::move_and_look_at` (the authors' code): yaw = atan2(d_y, d_x) − π/2, pitch 0,
     roll = atan2(d_z, ‖d_xy‖) − π/2, R = Rz(yaw)·Ry(0)·Rx(roll)."""
     d = (target - eye) / np.linalg.norm(target - eye)
     yaw = math.atan2(d[1], d[0]) - math.pi / 2
@@ -84,7 +84,7 @@ def test_unreachable_poses(arm, case):
         poses = [look_at(CENTRE - [0.0, 0.0, 0.4], CENTRE)]
     elif case == "two_metres":
         poses = [look_at(CENTRE + [2.0, 0.0, 0.3], CENTRE)]
-    else:  # the bottom row of the paper's grid, φ = 9π/20 (reference §6: 0/16)
+    else:  # the bottom row of the paper's grid, φ = 9π/20 (0/16 reachable, docs/planners.md, even-space)
         poses = hemisphere_grid_poses(CENTRE, n_rows=1, phi_min_rad=9 * math.pi / 20)
         assert len(poses) == 16
     for T in poses:

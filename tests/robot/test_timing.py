@@ -15,7 +15,7 @@ from sempnbv_cli.robot.timing import (
 
 @pytest.mark.parametrize("d, t", [(0.5, 0.45), (1.0, 0.68), (2.0, 1.15), (math.pi, 1.68), (2 * math.pi, 3.15)])
 def test_trapezoid_matches_reference_table(d, t):
-    """reference/robot.md §7: v = 2.14 rad/s, a = 10 rad/s²."""
+    """docs/robot.md, joint-move time: v = 2.14 rad/s, a = 10 rad/s²."""
     assert trapezoid_time_s(d, 2.14, 10.0) == pytest.approx(t, abs=0.005)
 
 
@@ -35,7 +35,7 @@ def test_trapezoid_triangular_branch_and_continuity():
 
 
 def test_even_space_sequences_follow_paper_grid():
-    """nbv-planners.md §7.3: step 11 → top view, (27°,45°), (45°,90°), (63°,135°), (81°,180°) lifted,
+    """docs/planners.md, even-space: step 11 → top view, (27°,45°), (45°,90°), (63°,135°), (81°,180°) lifted,
     (9°,247.5°), (27°,292.5°), (45°,337.5°); step 4 → 20 views."""
     centre = np.array([0.1, 0.2, 0.3])
     arm = ArmModel(ArmConfig(), centre)
@@ -64,7 +64,7 @@ def test_fit_reproduces_paper_even_space_times(nearest_fit):
         moves = sequence_move_times_s(arm, even_space_sequence(arm, step))
         assert len(moves) == n_views - 1
         assert model.episode_s([0.0] * len(moves), moves) == pytest.approx(paper_s, abs=1e-9)
-    # reference §7: joint motion explains only ≈ 1 s per view; the fitted overheads carry the rest
+    # docs/robot.md, system time: joint motion explains only ≈ 1 s per view; the fitted overheads carry the rest
     assert 9.0 < model.per_view_s < 12.0 and 5.0 < model.per_plant_s < 15.0
     assert model.calibration["move_total_8_s"] < model.calibration["move_total_20_s"]
 
@@ -74,7 +74,7 @@ def test_fit_random_branch_reproduces_paper_with_its_move_totals():
     m8, m20 = model.calibration["move_total_8_s"], model.calibration["move_total_20_s"]
     assert model.per_plant_s + 8 * model.per_view_s + m8 == pytest.approx(100.2, abs=1e-9)
     assert model.per_plant_s + 20 * model.per_view_s + m20 == pytest.approx(234.2, abs=1e-9)
-    # reference §7 table: random branches move far more (≈ 22 s and ≈ 58 s) than the nearest branch
+    # random IK branches move far more (≈ 22 s and ≈ 58 s) than the nearest branch
     assert 15.0 < m8 < 30.0 and 45.0 < m20 < 75.0
     assert model.per_view_s < SystemTimeModel.fit_to_paper(ArmConfig()).per_view_s
 

@@ -26,7 +26,7 @@ def test_rpi_default_resolution_and_principal_point():
 
 def test_rpi_any_resolution_scales_focal_length():
     intr = rpi_cam3_wide(1152, 648)
-    assert abs(intr.fx - 491.16) < 0.01            # stereo.md §2.2 table
+    assert abs(intr.fx - 491.16) < 0.01            # 1152 · 2.75 / 6.45
     assert (intr.cx, intr.cy) == (576.0, 324.0)
     assert abs(intr.fx / 1152 - 0.42636) < 1e-5
 

@@ -1,9 +1,9 @@
-"""Inference API of the completion model for the planners: `Completer` (reference/completion.md §1, §6).
+"""Inference API of the completion model for the planners: `Completer` (docs/completion.md, inference).
 
 Preprocessing follows the authors' node (`pointr_predict.py`) and PCNv2: FPS (from index 0) to 2,000 points if
 the cloud is larger, `UpSamplePoints` to 2,048 (`pcn_upsample`), metres, no rescaling. The one addition is
 centring: the training pairs sit within a 10 cm box of the origin (each pair is translated by a random offset
-in that box, DESIGN §4), whereas the planners' clouds are in the world frame, metres away from it; so the
+in that box, docs/datasets.md), whereas the planners' clouds are in the world frame, metres away from it; so the
 cloud is fed relative to its bounding-box centre c = (min + max) / 2, and c is added back to the prediction.
 (The authors subtracted the robot base position instead, which leaves the plant roughly centred too.)
 

@@ -1,4 +1,4 @@
-"""Configs of the IGEV-family stereo network (reference/stereo.md §1.1, §1.2): `tiny` for CPU training, `paper`
+"""Configs of the IGEV-family stereo network (docs/stereo.md, the network): `tiny` for CPU training, `paper`
 shaped like Selective-IGEV (13 M parameters)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""IGEV-Stereo / Selective-IGEV in plain PyTorch (reference/stereo.md §1.1): no timm, no downloads, no CUDA
+"""IGEV-Stereo / Selective-IGEV in plain PyTorch (docs/stereo.md): no timm, no downloads, no CUDA
 extensions.
 
 Pipeline: a MobileNetV2-like feature net with a deconv decoder to 1/4 (plus an instance-norm stem) gives

@@ -1,4 +1,4 @@
-"""OpenCV semi-global block matching tuned for close-range plants (reference/stereo.md §4.1): the zero-training
+"""OpenCV semi-global block matching tuned for close-range plants (docs/stereo.md, SGBM): the zero-training
 stereo baseline.
 
 Small blocks (3–5 px) keep thin stems and petioles from fattening; P1 = 8·cn·bs², P2 = 32·cn·bs² on the 3 colour
