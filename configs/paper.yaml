@@ -21,7 +21,7 @@ dataset:
   stereo:
     pairs_per_scene: 160
 completion_train:
-  # PCN AdaPoinTr settings (§5): 600 epochs, batch 16, AdamW lr 1e-4 with 0.9^(epoch/21) decay, weight decay
+  # upstream's PCN AdaPoinTr settings: 600 epochs, batch 16, AdamW lr 1e-4 with 0.9^(epoch/21) decay, weight decay
   # 5e-4, gradient clip 10; the best model chosen on validation every 5 epochs (paper §IV.A). The paper
   # fine-tuned from the PCN checkpoint: pass it with --init-from if you have it.
   model: paper

@@ -55,7 +55,7 @@ def faithful_radius_search(loss: LossFn, start_m: tuple[float, float] = FAITHFUL
                            bounds_m: tuple[float, float] = RADIUS_BOUNDS_M,
                            num_grad: int = FAITHFUL_NUM_GRAD, step_rate: float = FAITHFUL_STEP_RATE
                            ) -> RadiusSearchResult:
-    """The authors' rule (§4.6). r = [1000, 1100]; for iteration = num_grad … 2: g = L(r[−2]) − L(r[−1]),
+    """The authors' rule (docs/planners.md). r = [1000, 1100]; for iteration = num_grad … 2: g = L(r[−2]) − L(r[−1]),
     negated if r[−1] < r[−2]; if |g| < 1, g += 0.05·r[−1]; step = iteration·25·sign(g)·ln|g| clipped to
     [0.9(lo − r[−1]), 0.9(hi − r[−1])]; append r[−1] + step. Only L(r[−2]) is recorded each iteration, and
     the result is the first argmin over that history (best-so-far), not the final iterate."""

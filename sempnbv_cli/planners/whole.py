@@ -1,6 +1,6 @@
 """WholeNBV: the predictive PCA planner on the whole observed plant (docs/planners.md, WholeNBV).
 
-Per call: P_i = completion input of the whole fused target cloud (project decision §4) → P_p = completion →
+Per call: P_i = completion input of the whole fused target cloud (docs/planners.md, WholeNBV) → P_p = completion →
 P_n → 14 PCA candidates around mean(P_n) at the episode's camera distance → per-axis HPR radius search →
 score = |V(v, R*)| → candidates by score (ties → higher index) → the first whose camera is above the pot and
 that the arm can reach. None reachable: `T_world_cam` None (the camera stays and re-captures, as the

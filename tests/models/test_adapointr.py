@@ -132,7 +132,7 @@ def _cloud(batch, n=2048, seed=0, dtype=torch.float32):
 
 def test_official_layout_table_itself_has_the_reference_counts():
     layout = _official_layout()
-    assert len(layout) == 335                                                   # §7: 332 parameters + 3 buffers
+    assert len(layout) == 335                                                   # official: 332 parameters + 3 buffers
     assert sum(int(np.prod(s)) for k, s in layout.items() if k not in BN_BUFFERS) == PAPER_PARAMETERS
 
 

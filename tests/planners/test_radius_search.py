@@ -17,7 +17,7 @@ from sempnbv_cli.planners.radius_search import (
 
 
 def test_faithful_rule_hand_traced():
-    # V-shaped loss with its minimum at 300 m. Hand trace of the authors' rule (§4.6), r = [1000, 1100]:
+    # V-shaped loss with its minimum at 300 m. Hand trace of the authors' rule (docs/planners.md), r = [1000, 1100]:
     #  it=10: L(1000)=700, L(1100)=800, g=-100 → step -250·ln 100 = -1151.3, clipped to 0.9·(10-1100) = -981
     #  it=9:  L(1100)=800, L(119)=181, g=619, r fell → g=-619 → -225·ln 619, clipped to 0.9·(10-119) = -98.1
     #  it=8:  L(119)=181, L(20.9)=279, g=-98, r fell → g=98 → +200·ln 98 = +916.99 → 937.89

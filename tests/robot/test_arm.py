@@ -95,7 +95,7 @@ def test_unreachable_poses(arm, case):
 
 
 def test_paper_grid_reachability_count(arm):
-    """Reference §6: 64 of the 80 poses of the paper's 5 × 16 grid; rows 9°…63° all, the 81° row none."""
+    """docs/robot.md, reachability: 64 of the 80 poses of the paper's 5 × 16 grid; rows 9°…63° all, the 81° row none."""
     _, phi, _ = hemisphere_grid(CENTRE)
     ok = arm.reachable_mask(hemisphere_grid_poses(CENTRE))
     assert ok.sum() == 64
@@ -104,14 +104,14 @@ def test_paper_grid_reachability_count(arm):
 
 
 def test_reachability_limit_between_75_and_81_degrees(arm):
-    """Reference §6: every azimuth is reachable up to 75° polar angle and none at ≥ 81°."""
+    """docs/robot.md, reachability: every azimuth is reachable up to 75° polar angle and none at ≥ 81°."""
     for phi_deg, expected in ((75.0, True), (81.0, False), (85.0, False)):
         T = hemisphere_grid_poses(CENTRE, n_rows=1, phi_min_rad=math.radians(phi_deg))
         assert arm.reachable_mask(T).tolist() == [expected] * 16
 
 
 def test_top_down_view_is_marginal_on_j5(arm):
-    """Reference §6: the top view needs J5 ≈ −1.68 rad against the −1.693 limit."""
+    """docs/robot.md, reachability: the top view needs J5 ≈ −1.68 rad against the −1.693 limit."""
     q = arm.q_top_down()
     np.testing.assert_allclose(q[4], -1.68, atol=0.01)
     pos, rot = _errors(arm.fk_world(q), top_down_pose(CENTRE))
