@@ -1,6 +1,6 @@
 """View candidates: the PCA candidates of WholeNBV/SemP-NBV, and the rich set of distances and aims.
 
-PCA candidates (reference/nbv-planners.md §4.3, the authors' `pca`):
+PCA candidates (docs/planners.md, the authors' `pca`):
 The three principal axes e0, e1, e2 of P_n plus the four diagonals e0 ± e1 ± e2 (each given the mean
 eigenvalue) are sorted by eigenvalue, largest first (ties among the diagonals: later one first, as the
 authors' reversed argsort). Each normalised axis a_k gives two cameras at c ± radius·a_k (candidate 2k is +,
