@@ -1,4 +1,4 @@
-"""Shared CLI plumbing: user-error handling, config options, progress bars, cache location."""
+"""Shared CLI plumbing: user-error handling, config options, tables, progress bars, cache location."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
 
 from sempnbv_cli.errors import SempnbvError
 
@@ -27,14 +28,31 @@ NoCacheOpt = Annotated[bool, typer.Option("--no-cache", help="Regenerate plants 
 
 @contextlib.contextmanager
 def user_errors(ctx: typer.Context) -> Iterator[None]:
-    """Turn user-facing errors into one red line and exit code 2 (a traceback only with --debug)."""
+    """Turn user-facing errors (bad input, and OS errors such as a missing permission, a file where a folder
+    should be, a full disk) into one red line and exit code 2 (a traceback only with --debug)."""
     try:
         yield
-    except SempnbvError as e:
+    except (SempnbvError, OSError) as e:
         if ctx.obj and ctx.obj.get("debug"):
             raise
-        console.print(f"[bold red]error:[/] {e}", highlight=False, soft_wrap=True)
+        message = os_error_message(e) if isinstance(e, OSError) else str(e)
+        console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True, markup=True)
         raise typer.Exit(2) from None
+
+
+def os_error_message(e: OSError) -> str:
+    """`what (path)` of an OS error, e.g. `Permission denied (runs/x)`, `Not a directory (a/file/b)`."""
+    what = e.strerror or str(e) or type(e).__name__
+    paths = [str(p) for p in (e.filename, e.filename2) if p is not None]
+    return f"{what} ({' → '.join(paths)})" if paths else what
+
+
+def print_table(table: Table) -> None:
+    """A table on stdout: fitted to a terminal; at its full width in a file or pipe, so that no cell is cut."""
+    if out_console.is_terminal:
+        out_console.print(table)
+        return
+    Console(file=out_console.file, width=100_000, color_system=None).print(table)
 
 
 def cache_dir(cache: Path | None, no_cache: bool) -> Path | None:

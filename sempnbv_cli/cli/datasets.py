@@ -19,7 +19,8 @@ from sempnbv_cli.cli.common import (
     progress_bar,
     user_errors,
 )
-from sempnbv_cli.config import DatasetConfig, ScenesConfig, load_stage_config
+from sempnbv_cli.cli.flags import ConfigFlags, Flag, Overrides, config_command
+from sempnbv_cli.config import DatasetConfig, ExecutorFields, ScenesConfig, load_stage_config
 from sempnbv_cli.config.stereo_generic import StereoGenericRecipe
 from sempnbv_cli.datasets.build import build_dataset
 from sempnbv_cli.datasets.inspect import dataset_info, show_sample
@@ -33,7 +34,25 @@ from sempnbv_cli.scenes.spec import read_scene
 app = typer.Typer(help="Inspect dataset files (completion.h5, stereo.h5).", no_args_is_help=True)
 
 
-def gen_dataset(
+DATASET_FLAGS = ConfigFlags(
+    DatasetConfig, "dataset",
+    Flag("kinds", ("--only",), note="repeatable, for --kind plant"),
+    Flag("seed", note="also the scenes' seed (scenes.seed) and, with --kind stereo-generic, stereo_generic.seed"),
+    Flag("workers"),
+    Flag("executor"),
+    Flag("address"),
+    Flag("retries"),
+)
+SCENE_FLAGS = ConfigFlags(ScenesConfig, "scenes",
+                          Flag("n", note="with --kind stereo-generic the number of pairs (stereo_generic.pairs)"))
+
+
+def executor_spec(cfg: ExecutorFields) -> ExecutorSpec:
+    """Where a stage's units run, from its config's run-level fields (workers 0: all cores)."""
+    return ExecutorSpec(cfg.executor, cfg.address, cfg.workers or (os.cpu_count() or 1), cfg.retries)
+
+
+def _gen_dataset(
     ctx: typer.Context,
     out: Annotated[Path, typer.Option(help="Output folder: shards/, completion.h5, stereo.h5.")] = Path("runs/dataset"),
     config: ConfigOpt = None,
@@ -41,41 +60,27 @@ def gen_dataset(
     kind: Annotated[str, typer.Option(
         help="plant: the plant datasets from rendered scenes; stereo-generic: the procedural shapes stereo set "
              "(stereo_generic.h5, config section stereo_generic) for pre-training stereo networks.")] = "plant",
-    only: Annotated[list[str] | None, typer.Option(help="Build only this kind: completion or stereo.")] = None,
     scenes: Annotated[Path | None, typer.Option(
         help="Folder of scene JSON files (from gen-scenes); default: generate them from the config.")] = None,
-    n: Annotated[int | None, typer.Option(help="Number of scenes to generate (config: scenes.n); with "
-                                               "--kind stereo-generic the number of pairs (stereo_generic.pairs).")
-                 ] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed of both the scenes and the dataset.")] = None,
-    workers: Annotated[int, typer.Option(help="Parallel processes (one scene each); default: all cores.")] = 0,
-    executor: Annotated[str, typer.Option(
-        help="Where the units (scenes, shards) run: local (processes of this machine) or dask (a Dask cluster: "
-             "--address, or a local one of --workers processes); the files are identical.")] = "local",
-    address: Annotated[str | None, typer.Option(
-        help="Dask scheduler tcp://HOST:PORT for --executor dask; its workers must see --out and --cache at the "
-             "same paths.")] = None,
-    retries: Annotated[int, typer.Option(help="Re-runs of a failed unit before the stage reports it.")] = 2,
+    overrides: Overrides | None = None,
     cache: CacheOpt = None,
     no_cache: NoCacheOpt = False,
 ) -> None:
     """Render scenes and build completion pairs (8 partials + a 16,384-point complete cloud, paper §III.B)
     and stereo pairs (left/right RGB + ground-truth disparity). Killed runs resume where they stopped."""
     with user_errors(ctx):
+        overrides = overrides or {}
         if kind not in ("plant", "stereo-generic"):
             raise InputError(f"--kind {kind!r}: expected plant or stereo-generic")
-        spec = ExecutorSpec(executor, address, workers if workers > 0 else (os.cpu_count() or 1), retries)
+        flags = DATASET_FLAGS.given(overrides)
         if kind == "stereo-generic":
-            if only or scenes is not None:
+            if "kinds" in flags or scenes is not None:
                 raise InputError("--only and --scenes apply to --kind plant only")
-            _gen_stereo_generic(out, config, set_, n, seed, spec)
+            _gen_stereo_generic(out, config, set_, flags | {"pairs": SCENE_FLAGS.given(overrides).get("n")})
             return
-        kinds = tuple(only) if only else None
-        for k in kinds or ():
-            if k not in ("completion", "stereo"):
-                raise InputError(f"--only {k!r}: expected completion or stereo")
-        dcfg = load_stage_config(DatasetConfig, "dataset", config, set_, {"seed": seed, "kinds": kinds})
-        scfg = load_stage_config(ScenesConfig, "scenes", config, set_, {"n": n, "seed": seed, "split": "train"})
+        dcfg = DATASET_FLAGS.load(config, set_, overrides)
+        scfg = SCENE_FLAGS.load(config, set_, overrides, {"seed": flags.get("seed"), "split": "train"})
+        spec = executor_spec(dcfg)
         if scenes is not None:
             files = sorted(Path(scenes).glob("*.json"))
             specs = [read_scene(p) for p in files if p.name not in ("manifest.json",)]
@@ -100,10 +105,15 @@ def gen_dataset(
             out_console.print(f"{kind}: {p} ({counts})")
 
 
-def _gen_stereo_generic(out: Path, config: Path | None, sets: list[str] | None, n: int | None, seed: int | None,
-                        spec: ExecutorSpec) -> None:
-    """The generic procedural stereo set into out/stereo_generic.h5 (+ stereo_generic.manifest.json)."""
-    recipe = load_stage_config(StereoGenericRecipe, "stereo_generic", config, sets, {"pairs": n, "seed": seed})
+gen_dataset = config_command(_gen_dataset, SCENE_FLAGS, DATASET_FLAGS)
+
+
+def _gen_stereo_generic(out: Path, config: Path | None, sets: list[str] | None, flags: dict) -> None:
+    """The generic procedural stereo set into out/stereo_generic.h5 (+ stereo_generic.manifest.json); `flags`:
+    the given dataset flags (seed, run-level fields) and --n as pairs."""
+    recipe = load_stage_config(StereoGenericRecipe, "stereo_generic", config, sets, flags,
+                               flag_names=DATASET_FLAGS.names | {"pairs": "--n"})
+    spec = executor_spec(recipe)
     record = RunRecord(out, "stereo_generic", recipe, recipe.seed, name="stereo_generic")
     with progress_bar() as bar:
         task = bar.add_task(f"stereo-generic pairs ({spec.label()})", total=recipe.pairs)

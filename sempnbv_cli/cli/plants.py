@@ -17,6 +17,7 @@ from sempnbv_cli.cli.common import (
     cache_dir,
     console,
     out_console,
+    print_table,
     progress_bar,
     user_errors,
 )
@@ -91,7 +92,7 @@ def list_cmd(
             table.add_row(r["species"], str(r["variant"]), r["split"], f"{r['triangles']:,}",
                           f"{r['stem_faces']:,}", f"{r['leaf_faces']:,}", f"{r['flower_faces']:,}",
                           f"{r['height_m'] * 100:.0f} × {r['width_m'] * 100:.0f}", f"{r['area_m2']:.3f}")
-        out_console.print(table)
+        print_table(table)
         if csv_out is not None:
             with atomic_path(csv_out) as tmp, open(tmp, "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -17,7 +17,8 @@ from sempnbv_cli.cli.common import (
     progress_bar,
     user_errors,
 )
-from sempnbv_cli.config import ScenesConfig, load_stage_config
+from sempnbv_cli.cli.flags import ConfigFlags, Flag, Overrides, config_command
+from sempnbv_cli.config import ScenesConfig
 from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.plants.library import PlantCache
 from sempnbv_cli.render.sheet import scene_overview
@@ -27,12 +28,13 @@ from sempnbv_cli.scenes.generate import imported_pool, load_scene, write_scenes
 app = typer.Typer(help="Inspect scenes (pot grids of plants).", no_args_is_help=True)
 
 
-def gen_scenes(
+FLAGS = ConfigFlags(ScenesConfig, "scenes", Flag("n"), Flag("split"), Flag("seed"))
+
+
+def _gen_scenes(
     ctx: typer.Context,
     out: Annotated[Path, typer.Option(help="Folder for the scene JSON files.")] = Path("runs/scenes"),
-    n: Annotated[int | None, typer.Option(help="Number of scenes (config: scenes.n, default 96).")] = None,
-    split: Annotated[str | None, typer.Option(help="Plant models to draw from: train or test.")] = None,
-    seed: Annotated[int | None, typer.Option(help="Random seed (config: scenes.seed).")] = None,
+    overrides: Overrides | None = None,
     plants: Annotated[list[Path] | None, typer.Option(
         help="Place these imported plant PLYs (from `plants import`) instead of the library.")] = None,
     config: ConfigOpt = None,
@@ -41,12 +43,15 @@ def gen_scenes(
     """Write scene specs: rows × cols pot grids (0.60 m spacing), random plants, yaw and offsets; half the
     scenes labelled by organ, half as whole plants (paper §III.B). Re-running resumes."""
     with user_errors(ctx):
-        cfg = load_stage_config(ScenesConfig, "scenes", config, set_, {"n": n, "split": split, "seed": seed})
+        cfg = FLAGS.load(config, set_, overrides or {})
         pool = imported_pool(plants) if plants else None
         with progress_bar() as bar:
             task = bar.add_task("writing scenes", total=cfg.n)
             paths = write_scenes(cfg, out, pool, lambda: bar.advance(task))
         out_console.print(f"{len(paths)} scenes ({cfg.rows} × {cfg.cols}, split {cfg.split}) in {out}")
+
+
+gen_scenes = config_command(_gen_scenes, FLAGS)
 
 
 @app.command()

@@ -2,17 +2,22 @@
 
 from sempnbv_cli.config.loader import load_stage_config, parse_set, read_yaml
 from sempnbv_cli.config.models import (
+    PAIR_CLASSES,
+    RUN_FIELDS,
     CompletionRecipe,
     DatasetConfig,
+    ExecutorFields,
+    PairClass,
     PlantsConfig,
     PotRange,
     ScenesConfig,
     StereoRecipe,
+    result_dump,
 )
 from sempnbv_cli.config.training import CompletionTrainConfig
 
 __all__ = [
-    "CompletionRecipe", "CompletionTrainConfig", "DatasetConfig", "PlantsConfig", "PotRange", "ScenesConfig",
-    "StereoRecipe",
-    "load_stage_config", "parse_set", "read_yaml",
+    "PAIR_CLASSES", "RUN_FIELDS", "CompletionRecipe", "CompletionTrainConfig", "DatasetConfig", "ExecutorFields",
+    "PairClass", "PlantsConfig", "PotRange", "ScenesConfig", "StereoRecipe",
+    "load_stage_config", "parse_set", "read_yaml", "result_dump",
 ]

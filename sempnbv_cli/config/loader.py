@@ -61,61 +61,92 @@ def _assign(tree: dict[str, Any], keys: list[str], value: Any) -> None:
 
 
 def load_stage_config(model: type[M], section: str, path: Path | None = None,
-                      sets: list[str] | None = None, flags: dict[str, Any] | None = None) -> M:
+                      sets: list[str] | None = None, flags: dict[str, Any] | None = None,
+                      flag_names: dict[str, str] | None = None) -> M:
     """Build `model` from the `section` of a YAML file, then `--set` overrides, then CLI flags.
 
     `--set` keys may name the section (`scenes.rows=6`) or be relative to it (`rows=6`); keys for
     other stages' sections are ignored so that one command line can carry a whole pipeline's sets.
+    A validation error blames what gave the value: the file, the `--set` expression or the flag
+    (`flag_names` maps a field to its option, default `--field-name`).
     """
     data: dict[str, Any] = {}
-    source = "defaults"
+    origin: dict[tuple[str, ...], str] = {}     # key path → where its value came from
     if path is not None:
-        tree = read_yaml(Path(path))
-        sec = tree.get(section, {})
-        if sec is None:
-            sec = {}
-        if not isinstance(sec, dict):
-            raise ConfigError(f"{path}: section '{section}' must be a mapping")
-        data = dict(sec)
-        source = str(path)
+        data = _file_section(Path(path), section)
+        origin.update({(k,): str(path) for k in data})
     for expr in sets or []:
-        keys, value = parse_set(expr)
-        if keys[0] == section:
-            keys = keys[1:]
-            if not keys:
-                raise ConfigError(f"--set {expr!r}: name a field inside '{section}'")
-        elif keys[0] not in model.model_fields:
-            if keys[0] in _KNOWN_SECTIONS:
-                continue
-            raise ConfigError(
-                f"--set {expr!r}: '{keys[0]}' is not a field of '{section}' "
-                f"(fields: {', '.join(model.model_fields)})"
-            )
+        keys = _set_keys(model, section, expr)
+        if keys is None:
+            continue
+        keys, value = keys
         _assign(data, keys, value)
-        source += " + --set"
+        origin = {k: v for k, v in origin.items() if k[:len(keys)] != tuple(keys)}
+        origin[tuple(keys)] = f"--set {expr.strip()}"
     for k, v in (flags or {}).items():
         if v is not None:
             data[k] = v
+            origin = {key: src for key, src in origin.items() if key[0] != k}
+            origin[(k,)] = (flag_names or {}).get(k) or f"--{k.replace('_', '-')}"
     try:
         return model.model_validate(data)
     except ValidationError as e:
-        raise ConfigError(format_validation_error(e, section, source, data)) from None
+        raise ConfigError(format_validation_error(e, section, origin)) from None
 
 
-def format_validation_error(e: ValidationError, section: str, source: str, data: dict) -> str:
-    """One line per problem: `source: section.field = value: what was expected`."""
+def _file_section(path: Path, section: str) -> dict[str, Any]:
+    sec = read_yaml(path).get(section, {})
+    if sec is None:
+        return {}
+    if not isinstance(sec, dict):
+        raise ConfigError(f"{path}: section '{section}' must be a mapping")
+    return dict(sec)
+
+
+def _set_keys(model: type[BaseModel], section: str, expr: str) -> tuple[list[str], Any] | None:
+    """The key path inside `section` and the value of one `--set`; None for another stage's section."""
+    keys, value = parse_set(expr)
+    if keys[0] == section:
+        keys = keys[1:]
+        if not keys:
+            raise ConfigError(f"--set {expr!r}: name a field inside '{section}'")
+    elif keys[0] not in model.model_fields:
+        if keys[0] in _KNOWN_SECTIONS:
+            return None
+        raise ConfigError(f"--set {expr!r}: '{keys[0]}' is not a field of '{section}' "
+                          f"(fields: {', '.join(model.model_fields)})")
+    return keys, value
+
+
+def _blame(loc: tuple[str, ...], origin: dict[tuple[str, ...], str]) -> str:
+    """The source of the value at `loc`: the longest key path of `origin` that starts it (a model-level check,
+    loc (), blames every source)."""
+    for n in range(len(loc), 0, -1):
+        if loc[:n] in origin:
+            return origin[loc[:n]]
+    if loc:
+        return "defaults"
+    return " + ".join(dict.fromkeys(origin.values())) or "defaults"
+
+
+def format_validation_error(e: ValidationError, section: str, origin: dict[tuple[str, ...], str]) -> str:
+    """One line per problem: `source: section.field = value: what was expected`, where source is the file,
+    `--set expression` or `--flag value` that gave the value."""
     lines = []
     for err in e.errors():
-        loc = ".".join(str(x) for x in err["loc"])
+        loc = tuple(str(x) for x in err["loc"])
+        source = _blame(loc, origin)
+        field = ".".join((section, *loc))
         if err["type"] == "extra_forbidden":
-            lines.append(f"{source}: {section}.{loc}: unknown field")
-            continue
-        value = err.get("input", "<missing>")
-        if err["type"] == "missing":
-            lines.append(f"{source}: {section}.{loc}: required field is missing")
-            continue
-        msg = err["msg"].removeprefix("Value error, ")
-        lines.append(f"{source}: {section}.{loc} = {value!r}: {msg}")
+            lines.append(f"{source}: {field}: unknown field")
+        elif err["type"] == "missing":
+            lines.append(f"{source}: {field}: required field is missing")
+        else:
+            value = err.get("input", "<missing>")
+            msg = err["msg"].removeprefix("Value error, ")
+            if loc and source.startswith("--") and not source.startswith("--set "):
+                source = f"{source} {value!r}"      # a flag: name it with the offending value
+            lines.append(f"{source}: {field} = {value!r}: {msg}")
     return "; ".join(lines)
 
 

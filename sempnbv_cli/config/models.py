@@ -2,13 +2,39 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+#: The completion pair classes: the whole plant, then its organs in label order (stem 1, leaf 2, flower 3).
+PairClass = Literal["whole", "stem", "leaf", "flower"]
+PAIR_CLASSES: tuple[str, ...] = get_args(PairClass)
+
+#: Fields that say where and how a stage runs, never what it computes: result hashes leave them out, so a
+#: run resumed with another --workers or --executor keeps what was done.
+RUN_FIELDS = ("device", "threads", "workers", "executor", "address", "retries")
 
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def result_dump(cfg: BaseModel) -> dict[str, Any]:
+    """`cfg` as JSON-able data without its `RUN_FIELDS`: what a result hash covers."""
+    return cfg.model_dump(mode="json", exclude=set(RUN_FIELDS) & set(type(cfg).model_fields))
+
+
+class ExecutorFields(_Strict):
+    """Run-level fields of a stage whose units (scenes, shards, episodes) run in parallel processes."""
+
+    workers: int = Field(0, ge=0, le=256, description="parallel processes, one unit (scene, shard) each; "
+                         "0 = all cores")
+    executor: Literal["local", "dask"] = Field(
+        "local", description="where the units run: local (processes of this machine) or dask (a Dask cluster: "
+        "address, or a local one of workers processes); the files are identical")
+    address: str | None = Field(None, description="Dask scheduler tcp://HOST:PORT for executor dask; its "
+                                "workers must see the output folder and the plant cache at the same paths")
+    retries: int = Field(2, ge=0, le=10, description="re-runs of a failed unit before the stage reports it")
 
 
 class PlantsConfig(_Strict):
@@ -41,7 +67,7 @@ class ScenesConfig(_Strict):
 
     n: int = Field(96, ge=1, le=100000, description="number of scenes")
     split: Literal["train", "test"] = Field("train", description="plant-model split to draw from")
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, description="random seed of the scenes' plants, yaw and offsets")
     rows: int = Field(6, ge=1, le=50)
     cols: int = Field(7, ge=1, le=50)
     spacing_m: float = Field(0.60, ge=0.3, le=3.0)
@@ -63,7 +89,8 @@ class CompletionRecipe(_Strict):
     complete_points: int = Field(16384, ge=1024, description="complete clouds have exactly this many points")
     complete_voxel_m: float = Field(0.002, gt=0, le=0.02, description="voxel downsampling before FPS")
     offset_box_m: float = Field(0.10, ge=0, le=1.0, description="side of the random-translation box")
-    classes: tuple[Literal["whole", "stem", "leaf", "flower"], ...] = ("whole", "stem", "leaf", "flower")
+    classes: tuple[PairClass, ...] = Field(PAIR_CLASSES, description="pair classes to build (organ classes "
+                                           "only in scenes labelled by organ)")
 
     @model_validator(mode="after")
     def _enough_views(self) -> CompletionRecipe:
@@ -80,11 +107,12 @@ class StereoRecipe(_Strict):
     max_disparity_px: float = Field(192.0, gt=0, description="valid = 0 < GT disparity < this")
 
 
-class DatasetConfig(_Strict):
+class DatasetConfig(ExecutorFields):
     """The data factory: scenes → renders → completion pairs and stereo pairs."""
 
-    seed: int = Field(0, ge=0)
-    kinds: tuple[Literal["completion", "stereo"], ...] = ("completion", "stereo")
+    seed: int = Field(0, ge=0, description="seed of the dataset's views and pairs")
+    kinds: tuple[Literal["completion", "stereo"], ...] = Field(("completion", "stereo"),
+                                                               description="which datasets to build")
     camera: Literal["rpi-cam3-wide", "authors-ue5"] = "rpi-cam3-wide"
     width_px: int | None = Field(None, ge=32, le=4608, description="image width (default: the preset's)")
     height_px: int | None = Field(None, ge=32, le=2592)

@@ -77,7 +77,7 @@ class NBVConfig(_Strict):
     metric_voxels_m: list[float] = Field([0.002, 0.005], min_length=1, description="observed/coverage voxel sizes")
     gt_points_per_m2: float = Field(2.0e6, gt=0.0, description="density of the GT surface samples")
     ckpt: str | None = Field(None, description="completion checkpoint; default: the shipped model")
-    device: str = Field("cpu")
+    device: str = Field("cpu", description="torch device of the completion and stereo networks: cpu or cuda")
     threads: int = Field(1, ge=1, le=64, description="torch threads per worker")
     workers: int = Field(0, ge=0, le=256, description="parallel episodes (0 = all cores)")
     executor: Literal["local", "dask"] = Field(

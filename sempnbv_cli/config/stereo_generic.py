@@ -5,14 +5,15 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
+
+from sempnbv_cli.config.models import ExecutorFields
 
 
-class StereoGenericRecipe(BaseModel):
+class StereoGenericRecipe(ExecutorFields):
     """Random textured shapes (rectangles and thin strips, ellipses, boxes, spheres) in front of a textured
-    background plane, ray-cast exactly as a rectified pair with the plant set's camera and baseline."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    background plane, ray-cast exactly as a rectified pair with the plant set's camera and baseline; the
+    run-level fields say where its shards were built."""
 
     pairs: int = Field(500, ge=1, le=1_000_000, description="number of stereo pairs")
     test_fraction: float = Field(0.10, ge=0.0, lt=1.0, description="share of pairs in the test split")

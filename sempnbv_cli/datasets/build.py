@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sempnbv_cli.config.models import DatasetConfig
+from sempnbv_cli.config.models import DatasetConfig, result_dump
 from sempnbv_cli.datasets.completion import make_pairs
 from sempnbv_cli.datasets.splits import model_splits, split_for
 from sempnbv_cli.datasets.stereo import stereo_sample
@@ -37,7 +37,7 @@ def camera(cfg: DatasetConfig) -> CameraIntrinsics:
 
 def config_sha256(cfg: DatasetConfig, scenes: list[SceneSpec]) -> str:
     """Identity of a dataset build: its recipe and every scene spec."""
-    blob = json.dumps({"dataset": cfg.model_dump(mode="json"), "scenes": [s.to_json() for s in scenes]},
+    blob = json.dumps({"dataset": result_dump(cfg), "scenes": [s.to_json() for s in scenes]},
                       sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()
 

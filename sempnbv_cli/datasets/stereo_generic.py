@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sempnbv_cli.config.models import result_dump
 from sempnbv_cli.config.stereo_generic import StereoGenericRecipe
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.executors import ExecutorSpec, Unit, run_units
@@ -408,7 +409,7 @@ _COLUMNS = ("left", "right", "disparity", "valid", "occluded", "semantic")
 
 
 def config_sha256(recipe: StereoGenericRecipe) -> str:
-    blob = json.dumps({"stereo_generic": recipe.model_dump(mode="json")}, sort_keys=True)
+    blob = json.dumps({"stereo_generic": result_dump(recipe)}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
