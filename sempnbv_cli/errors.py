@@ -1,4 +1,5 @@
-"""User-facing errors: the CLI prints their message on one line and exits with code 2."""
+"""User-facing errors: the CLI prints their message on one line and exits with code 2 (as it does for OS errors:
+a missing permission, a file where a folder should be, a full disk; see `cli.common.user_errors`)."""
 
 
 class SempnbvError(Exception):

@@ -27,6 +27,7 @@ from sempnbv_cli.datasets.inspect import dataset_info, show_sample
 from sempnbv_cli.datasets.stereo_generic import build_stereo_generic
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.executors import ExecutorSpec
+from sempnbv_cli.io.hdf5 import SPLITS
 from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.scenes.generate import generate_scene
 from sempnbv_cli.scenes.spec import read_scene
@@ -154,7 +155,7 @@ def show(
 ) -> None:
     """Draw one sample: the 8 partials and the complete cloud coloured by organ, or left/right/disparity."""
     with user_errors(ctx):
-        if split is not None and split not in ("train", "val", "test"):
-            raise InputError(f"--split {split!r}: expected train, val or test")
+        if split is not None and split not in SPLITS:
+            raise InputError(f"--split {split!r}: expected one of {', '.join(SPLITS)}")
         show_sample(file, index, out, split)
         out_console.print(f"sample figure: {out}")

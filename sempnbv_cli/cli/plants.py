@@ -21,6 +21,7 @@ from sempnbv_cli.cli.common import (
     progress_bar,
     user_errors,
 )
+from sempnbv_cli.cli.flags import split_commas
 from sempnbv_cli.config import PlantsConfig, load_stage_config
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.geometry.types import LabeledMesh
@@ -49,7 +50,7 @@ LibraryOpt = Annotated[Path, typer.Option(help="Folder of imported plants.")]
 def _refs(split: str, species: list[str] | None) -> list[PlantRef]:
     refs = library_models(split)
     if species:
-        wanted = {get_species(s).id for s in species}
+        wanted = {get_species(s).id for s in split_commas(species)}
         refs = [r for r in refs if r.species in wanted]
     return refs
 
@@ -68,7 +69,8 @@ def _load_all(refs: list[PlantRef], cache: PlantCache, library_seed: int) -> lis
 def list_cmd(
     ctx: typer.Context,
     split: SplitOpt = "all",
-    species: Annotated[list[str] | None, typer.Option(help="Only these species (id or abbreviation).")] = None,
+    species: Annotated[list[str] | None, typer.Option(
+        help="Only these species (ids or abbreviations, e.g. B,BH), repeatable.")] = None,
     library: LibraryOpt = Path("plant_library"),
     csv_out: Annotated[Path | None, typer.Option("--csv", help="Also write the table as CSV.")] = None,
     config: ConfigOpt = None,

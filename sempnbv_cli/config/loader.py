@@ -119,14 +119,13 @@ def _set_keys(model: type[BaseModel], section: str, expr: str) -> tuple[list[str
 
 
 def _blame(loc: tuple[str, ...], origin: dict[tuple[str, ...], str]) -> str:
-    """The source of the value at `loc`: the longest key path of `origin` that starts it (a model-level check,
-    loc (), blames every source)."""
+    """The source of the value at `loc`: the key path of `origin` that holds it, else the sources of the keys
+    inside it (a check of a whole sub-config, or of the config at loc ()), else the defaults."""
     for n in range(len(loc), 0, -1):
         if loc[:n] in origin:
             return origin[loc[:n]]
-    if loc:
-        return "defaults"
-    return " + ".join(dict.fromkeys(origin.values())) or "defaults"
+    inside = [src for key, src in origin.items() if key[:len(loc)] == loc]
+    return " + ".join(dict.fromkeys(inside)) or "defaults"
 
 
 def format_validation_error(e: ValidationError, section: str, origin: dict[tuple[str, ...], str]) -> str:

@@ -12,7 +12,7 @@ class _Strict(BaseModel):
 
 
 class PlannerOptions(_Strict):
-    """Options shared by the planners (reference/nbv-planners.md); each planner reads the ones it needs."""
+    """Options shared by the planners (docs/planners.md); each planner reads the ones it needs."""
 
     even_grid: Literal["paper", "authors-code"] = Field(
         "paper", description="even-space grid: the paper's text (full circle) or the authors' code (90° wedge)")
@@ -41,7 +41,7 @@ class PlannerOptions(_Strict):
 
 
 class ArmConfig(_Strict):
-    """xArm6 mounted upside down above the plant centre (reference/robot.md)."""
+    """xArm6 mounted upside down above the plant centre (docs/robot.md)."""
 
     mount_height_m: float = Field(0.9, gt=0.0, le=3.0, description="arm base above the plant centre")
     joint_speed_rad_s: float = Field(2.14, gt=0.0)

@@ -1,7 +1,11 @@
+import errno
 import json
+import os
 from pathlib import Path
 
 import numpy as np
+import pytest
+import yaml
 from typer.testing import CliRunner
 
 from sempnbv_cli.cli.app import app
@@ -113,3 +117,78 @@ def test_gen_dataset_info_and_show(tmp_path):
     assert r.exit_code == 2 and "--index 99" in r.output
     r = runner.invoke(app, ["gen-dataset", "--only", "depth", "--out", str(out)])
     assert r.exit_code == 2 and "--only 'depth'" in r.output
+
+
+def test_os_errors_are_one_line_with_exit_code_2(tmp_path):
+    """An --out that is a file, or lies under one: `error: <what> (<path>)`, exit 2, no traceback."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    cases = [
+        (["gen-scenes", "--n", "1", "--out", str(blocker)], "File exists"),
+        (["plants", "export", "taro", "--split", "test", "--out", str(blocker / "taro.ply")], "File exists"),
+        (["run-nbv", "--planner", "even:27", "--species", "taro", "--seeds", "1", "--out", str(blocker / "run")],
+         "Not a directory"),
+        (["gen-dataset", "--n", "1", "--set", "scenes.rows=1", "--set", "scenes.cols=1", "--out", str(blocker)],
+         "File exists"),
+    ]
+    for args, what in cases:
+        r = runner.invoke(app, args)
+        assert r.exit_code == 2, (args, r.output)
+        assert "Traceback" not in r.output and not isinstance(r.exception, OSError), r.output
+        line = " ".join(r.output.split())
+        assert f"error: {what} ({blocker}" in line, (args, r.output)
+    assert blocker.read_text() == "not a folder"
+    r = runner.invoke(app, ["--debug", "gen-scenes", "--n", "1", "--out", str(blocker)])
+    assert isinstance(r.exception, FileExistsError)
+
+
+def test_a_full_disk_is_one_line_with_exit_code_2(tmp_path, monkeypatch):
+    from sempnbv_cli.cli import scenes
+
+    def full(*_a, **_k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "s" / "train-0000.json"))
+
+    monkeypatch.setattr(scenes, "write_scenes", full)
+    r = runner.invoke(app, ["gen-scenes", "--n", "1", "--out", str(tmp_path / "s")])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert f"error: No space left on device ({tmp_path / 's' / 'train-0000.json'})" in " ".join(r.output.split())
+
+
+def test_a_folder_without_write_permission_is_one_line(tmp_path):
+    if os.geteuid() == 0:
+        pytest.skip("root may write into any folder; the --out-under-a-file cases cover root")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        r = runner.invoke(app, ["plants", "export", "taro", "--split", "test", "--out", str(locked / "t.ply")])
+    finally:
+        locked.chmod(0o700)
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert "error: Permission denied (" in " ".join(r.output.split())
+
+
+def test_piped_tables_are_not_cut(tmp_path):
+    """CliRunner's stdout is no terminal: the table keeps every species name whole, one row per line."""
+    r = runner.invoke(app, ["plants", "list", "--split", "test", "--species", "bigleaf-hydrangea,bog-marshcress",
+                            "--no-cache"])
+    assert r.exit_code == 0, r.output
+    rows = [line for line in r.output.splitlines() if "test" in line]
+    assert len(rows) == 2, r.output
+    assert "bigleaf-hydrangea" in rows[0] and "bog-marshcress" in rows[1]
+    assert "…" not in r.output
+
+
+def test_gen_dataset_saves_how_it_ran(tmp_path):
+    """The run-level fields are dataset config fields: resolved_config.yaml says how the dataset was built."""
+    out = tmp_path / "ds"
+    r = runner.invoke(app, ["gen-dataset", "--config", str(CONFIGS / "ci.yaml"), "--n", "1", "--out", str(out),
+                            "--set", "scenes.rows=1", "--set", "scenes.cols=1", "--workers", "1", "--retries", "0",
+                            "--only", "stereo", "--set", "dataset.stereo.pairs_per_scene=1",
+                            "--cache", str(tmp_path / "cache")])
+    assert r.exit_code == 0, r.output
+    cfg = yaml.safe_load((out / "resolved_config.yaml").read_text())
+    assert {k: cfg["dataset"][k] for k in ("workers", "executor", "address", "retries", "kinds")} == {
+        "workers": 1, "executor": "local", "address": None, "retries": 0, "kinds": ["stereo"]}
+    r = runner.invoke(app, ["gen-dataset", "--out", str(out), "--executor", "ray"])
+    assert r.exit_code == 2 and "--executor 'ray': dataset.executor = 'ray'" in " ".join(r.output.split())

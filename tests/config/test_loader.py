@@ -58,3 +58,34 @@ def test_shipped_configs_validate(name):
     root = Path(__file__).resolve().parents[2] / "configs"
     cfg = load_stage_config(ScenesConfig, "scenes", root / f"{name}.yaml")
     assert cfg.spacing_m == pytest.approx(0.60)
+
+
+def test_errors_blame_the_source_of_the_value(tmp_path):
+    """A bad value names where it came from: the file, the --set expression or the flag (defect 9)."""
+    p = tmp_path / "c.yaml"
+    p.write_text("scenes:\n  rows: 0\n  cols: 2\n")
+    with pytest.raises(ConfigError) as e:
+        load_stage_config(ScenesConfig, "scenes", p)
+    assert str(e.value) == f"{p}: scenes.rows = 0: Input should be greater than or equal to 1"
+    with pytest.raises(ConfigError) as e:
+        load_stage_config(ScenesConfig, "scenes", p, ["scenes.rows=3", "scenes.cols=-3"])
+    assert str(e.value) == "--set scenes.cols=-3: scenes.cols = -3: Input should be greater than or equal to 1"
+    with pytest.raises(ConfigError) as e:
+        load_stage_config(ScenesConfig, "scenes", p, ["rows=2"], {"n": 0}, flag_names={"n": "--count"})
+    assert str(e.value) == "--count 0: scenes.n = 0: Input should be greater than or equal to 1"
+    with pytest.raises(ConfigError) as e:     # a nested --set replaces only its own key of the file's value
+        load_stage_config(ScenesConfig, "scenes", None, ["scenes.pot.taper=[0.9, 0.1]"])
+    assert str(e.value).startswith("--set scenes.pot.taper=[0.9, 0.1]: scenes.pot = ")
+
+
+def test_run_nbv_blames_a_bad_set_not_the_config_file(tmp_path):
+    from typer.testing import CliRunner
+
+    from sempnbv_cli.cli.app import app
+
+    p = tmp_path / "c.yaml"
+    p.write_text("nbv:\n  views: 4\n")
+    r = CliRunner().invoke(app, ["run-nbv", "--config", str(p), "--set", "nbv.views=-3", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert "error: --set nbv.views=-3: nbv.views = -3: Input should be greater than or equal to 1" in r.output
+    assert str(p) not in r.output and not (tmp_path / "o").exists()
