@@ -59,6 +59,7 @@ def _gen_dataset(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     kind: Annotated[str, typer.Option(
+        metavar="[plant|stereo-generic]",
         help="plant: the plant datasets from rendered scenes; stereo-generic: the procedural shapes stereo set "
              "(stereo_generic.h5, config section stereo_generic) for pre-training stereo networks.")] = "plant",
     scenes: Annotated[Path | None, typer.Option(
