@@ -17,9 +17,11 @@ from sempnbv_cli.cli.common import (
     cache_dir,
     console,
     out_console,
+    print_table,
     progress_bar,
     user_errors,
 )
+from sempnbv_cli.cli.flags import split_commas
 from sempnbv_cli.config import PlantsConfig, load_stage_config
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.geometry.types import LabeledMesh
@@ -48,7 +50,7 @@ LibraryOpt = Annotated[Path, typer.Option(help="Folder of imported plants.")]
 def _refs(split: str, species: list[str] | None) -> list[PlantRef]:
     refs = library_models(split)
     if species:
-        wanted = {get_species(s).id for s in species}
+        wanted = {get_species(s).id for s in split_commas(species)}
         refs = [r for r in refs if r.species in wanted]
     return refs
 
@@ -67,7 +69,8 @@ def _load_all(refs: list[PlantRef], cache: PlantCache, library_seed: int) -> lis
 def list_cmd(
     ctx: typer.Context,
     split: SplitOpt = "all",
-    species: Annotated[list[str] | None, typer.Option(help="Only these species (id or abbreviation).")] = None,
+    species: Annotated[list[str] | None, typer.Option(
+        help="Only these species (ids or abbreviations, e.g. B,BH), repeatable.")] = None,
     library: LibraryOpt = Path("plant_library"),
     csv_out: Annotated[Path | None, typer.Option("--csv", help="Also write the table as CSV.")] = None,
     config: ConfigOpt = None,
@@ -91,7 +94,7 @@ def list_cmd(
             table.add_row(r["species"], str(r["variant"]), r["split"], f"{r['triangles']:,}",
                           f"{r['stem_faces']:,}", f"{r['leaf_faces']:,}", f"{r['flower_faces']:,}",
                           f"{r['height_m'] * 100:.0f} × {r['width_m'] * 100:.0f}", f"{r['area_m2']:.3f}")
-        out_console.print(table)
+        print_table(table)
         if csv_out is not None:
             with atomic_path(csv_out) as tmp, open(tmp, "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -12,7 +12,7 @@ class _Strict(BaseModel):
 
 
 class PlannerOptions(_Strict):
-    """Options shared by the planners (reference/nbv-planners.md); each planner reads the ones it needs."""
+    """Options shared by the planners (docs/planners.md); each planner reads the ones it needs."""
 
     even_grid: Literal["paper", "authors-code"] = Field(
         "paper", description="even-space grid: the paper's text (full circle) or the authors' code (90° wedge)")
@@ -64,7 +64,7 @@ class PlannerOptions(_Strict):
 
 
 class ArmConfig(_Strict):
-    """xArm6 mounted upside down above the plant centre (reference/robot.md)."""
+    """xArm6 mounted upside down above the plant centre (docs/robot.md)."""
 
     mount_height_m: float = Field(0.9, gt=0.0, le=3.0, description="arm base above the plant centre")
     joint_speed_rad_s: float = Field(2.14, gt=0.0)
@@ -102,7 +102,7 @@ class NBVConfig(_Strict):
     metric_voxels_m: list[float] = Field([0.002, 0.005], min_length=1, description="observed/coverage voxel sizes")
     gt_points_per_m2: float = Field(2.0e6, gt=0.0, description="density of the GT surface samples")
     ckpt: str | None = Field(None, description="completion checkpoint; default: the shipped model")
-    device: str = Field("cpu")
+    device: str = Field("cpu", description="torch device of the completion and stereo networks: cpu or cuda")
     threads: int = Field(1, ge=1, le=64, description="torch threads per worker")
     workers: int = Field(0, ge=0, le=256, description="parallel episodes (0 = all cores)")
     executor: Literal["local", "dask"] = Field(
