@@ -13,6 +13,7 @@ concurrent.futures.Executor, so the same code drives a process pool and a cluste
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 import sys
 import traceback
@@ -23,7 +24,7 @@ from multiprocessing import get_context
 from typing import Any
 
 from sempnbv_cli.errors import InputError, SempnbvError
-from sempnbv_cli.workers import single_threaded_workers
+from sempnbv_cli.workers import exit_with_parent, single_threaded_workers
 
 #: The executor kinds.
 EXECUTORS = ("local", "dask")
@@ -90,12 +91,15 @@ class ExecutorSpec:
 @contextlib.contextmanager
 def open_executor(spec: ExecutorSpec) -> Iterator[Executor]:
     """A concurrent.futures.Executor for `spec`; on an error or interrupt the units not yet started are
-    cancelled. Local: spawn processes pinned to one native thread. Dask: an InputError when dask is not
-    installed or the scheduler at `spec.address` does not answer within `spec.connect_timeout_s`."""
+    cancelled. Local: spawn processes pinned to one native thread, which exit when this process dies. Dask: an
+    InputError when dask is not installed or the scheduler at `spec.address` does not answer within
+    `spec.connect_timeout_s`."""
     if spec.kind == "local":
-        # one BLAS/Embree thread per worker: processes, not threads, share the cores
-        with single_threaded_workers(), ProcessPoolExecutor(max_workers=spec.workers,
-                                                            mp_context=get_context("spawn")) as pool:
+        # one BLAS/Embree thread per worker: processes, not threads, share the cores; a worker whose parent
+        # dies (kill -9) exits instead of waiting for work forever
+        with single_threaded_workers(), ProcessPoolExecutor(
+                max_workers=spec.workers, mp_context=get_context("spawn"), initializer=exit_with_parent,
+                initargs=(os.getpid(),)) as pool:
             try:
                 yield pool
             except BaseException:

@@ -1,14 +1,34 @@
 """Thread and process-pool plumbing shared by the stages: worker processes pinned to one native thread
-(datasets, NBV episodes) and a scoped torch thread count (inference, evaluation)."""
+(datasets, NBV episodes) that exit with their parent, and a scoped torch thread count (inference,
+evaluation)."""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import threading
+import time
 from collections.abc import Iterator
 
 #: Native thread-pool variables that spawned workers read at start-up.
 NATIVE_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+#: How often (s) a pool worker checks that the process that started it is still alive.
+PARENT_POLL_S = 0.5
+
+
+def exit_with_parent(parent_pid: int, poll_s: float = PARENT_POLL_S) -> None:
+    """Pool-worker initializer: a daemon thread ends this worker (os._exit) once its parent `parent_pid` is
+    gone (killed with -9, it cannot shut its pool down). Without it the orphans wait on their task queue
+    forever, and keep the resource tracker alive with them. The parent's pid is passed in rather than read
+    here, so a parent that died before the worker started is noticed too."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 @contextlib.contextmanager

@@ -42,8 +42,8 @@ from sempnbv_cli.episodes.visibility import (
     save_visibility,
 )
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.executors import ExecutorSpec, Unit, run_units
-from sempnbv_cli.io.atomic import write_text
+from sempnbv_cli.executors import ExecutorSpec, Unit, UnitsReport, run_units
+from sempnbv_cli.io.atomic import remove_stale_temps, write_text
 from sempnbv_cli.io.manifest import RunRecord, sha256_file
 from sempnbv_cli.io.ply import write_points_ply
 from sempnbv_cli.planners import PlannerSpec, make_planner, parse_planner_list
@@ -142,7 +142,6 @@ def _check_stamp(out: Path, stamp: str) -> None:
     if path.is_file() and path.read_text().strip() != stamp:
         raise InputError(f"{out}: its episodes were run with a different nbv config (views, camera, scene, "
                          "metrics, options …); use another --out or delete that folder")
-    write_text(path, stamp + "\n")
 
 
 def _finished(out: Path, key: EpisodeKey, ckpt_sha: str | None) -> bool:
@@ -208,11 +207,14 @@ def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[Planner
 
 
 def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_dir: str | Path | None = None,
-            progress: Progress | None = None, record: RunRecord | None = None) -> NBVRun:
-    """Run (or resume) every episode of `cfg` into `out`; write steps.csv, episodes.csv, bounds.csv and the
-    manifest. workers: parallel processes (None: nbv.workers; 0: all cores; 1: in this process), or the size of
-    the local Dask cluster with nbv.executor dask and no nbv.address. Episodes that still fail after nbv.retries
-    re-runs raise UnitsFailed naming them, after the others have finished (their files are kept)."""
+            progress: Progress | None = None) -> NBVRun:
+    """Run (or resume) every episode of `cfg` into `out`; write steps.csv, episodes.csv, bounds.csv (over every
+    episode record of the folder, this command's and earlier ones'), resolved_config.yaml and the manifest.
+    workers: parallel processes (None: nbv.workers; 0: all cores; 1: in this process), or the size of the local
+    Dask cluster with nbv.executor dask and no nbv.address. The folder is locked while the run lasts; a run that
+    is refused (another config, another checkpoint, the folder in use) changes nothing in it. Episodes that still
+    fail after nbv.retries re-runs raise UnitsFailed naming them, after the others have finished (their files
+    are kept)."""
     n_workers = (cfg.workers if workers is None else workers) or (os.cpu_count() or 1)
     executor = ExecutorSpec(cfg.executor, cfg.address, n_workers, cfg.retries)
     check_depth_source(cfg)
@@ -223,31 +225,66 @@ def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_d
     targets = resolve_targets(cfg.scene, cfg.plants, cfg.species, cfg.plant_pot)
     seeds = [cfg.seed + i for i in range(cfg.seeds)]
     out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    if record is None:
-        record = RunRecord(out_dir, "nbv", cfg, cfg.seed)
-    for p in [*cfg.plants, *([cfg.scene] if cfg.scene != "test" and not cfg.plants else [])]:
-        record.add_input(p)
-    if ckpt is not None:
-        record.add_input(ckpt)
-    _check_stamp(out_dir, config_stamp(cfg))
-    k_max = max(p.views for p in planners)
-    keys = [EpisodeKey(t, p, s) for t in targets for p in planners for s in seeds]
-    if progress is not None:
-        progress("start", len(keys))
-    run = NBVRun(out_dir, out_dir / "steps.csv", out_dir / "episodes.csv", out_dir / "bounds.csv")
-    todo: dict[tuple[int, int], list[PlannerInfo]] = {}
-    for key in keys:
-        if _finished(out_dir, key, ckpt_sha):
-            run.skipped.append(key.name)
-            if progress is not None:
-                progress("skipped", key.name)
-        else:
-            todo.setdefault((targets.index(key.target), key.seed), []).append(key.planner)
-    # absolute paths: a worker may run on another machine, in another working directory
-    common = (str(out_dir.absolute()), None if cache_dir is None else str(Path(cache_dir).absolute()),
-              None if ckpt is None else str(ckpt.absolute()), ckpt_sha, k_max,
-              SystemTimeModel.fit_to_paper(cfg.arm))  # the fit depends on cfg.arm only
+    with RunRecord(out_dir, "nbv", cfg, cfg.seed, lock=True) as record:
+        stamp = config_stamp(cfg)
+        _check_stamp(out_dir, stamp)
+        keys = [EpisodeKey(t, p, s) for t in targets for p in planners for s in seeds]
+        run = NBVRun(out_dir, out_dir / "steps.csv", out_dir / "episodes.csv", out_dir / "bounds.csv")
+        todo: dict[tuple[int, int], list[PlannerInfo]] = {}
+        finished = [_finished(out_dir, key, ckpt_sha) for key in keys]     # may refuse: another checkpoint
+        _accept(record, out_dir, stamp)
+        for p in [*cfg.plants, *([cfg.scene] if cfg.scene != "test" and not cfg.plants else [])]:
+            record.add_input(p)
+        if ckpt is not None:
+            record.add_input(ckpt)
+        if progress is not None:
+            progress("start", len(keys))
+        for key, done in zip(keys, finished, strict=True):
+            if done:
+                run.skipped.append(key.name)
+                if progress is not None:
+                    progress("skipped", key.name)
+            else:
+                todo.setdefault((targets.index(key.target), key.seed), []).append(key.planner)
+        common = _unit_common(out_dir, cache_dir, ckpt, ckpt_sha, max(p.views for p in planners), cfg)
+        report = _run_todo(cfg, executor, targets, todo, common, run, progress)
+        _write_tables(run, keys)
+        for p in (run.steps_csv, run.episodes_csv, run.bounds_csv):
+            record.add_output(p)
+        record.finish(episodes=len(keys), computed=len(run.computed), skipped=len(run.skipped),
+                      planners=[p.label for p in planners], plants=[t.plant_id for t in targets], seeds=seeds,
+                      episodes_in_folder=len(run.summaries), checkpoint=None if ckpt is None else str(ckpt),
+                      system_time="modelled", executor=executor.describe(),
+                      retried_units={k: list(v) for k, v in report.retried.items()})
+    return run
+
+
+#: Sub-folders of a run folder whose files the runner writes (atomically; a killed run leaves temporaries).
+RUN_SUBFOLDERS = ("episodes", "clouds", "visibility")
+
+
+def _accept(record: RunRecord, out: Path, stamp: str) -> None:
+    """The run passed its checks: write the config stamp and the resolved config, remove the temporaries that a
+    killed run left in the folder (the lock says no other run writes there)."""
+    record.accept()
+    for folder in (out, *(out / d for d in RUN_SUBFOLDERS)):
+        remove_stale_temps(folder)
+    write_text(out / "episodes" / "config_sha256.txt", stamp + "\n")
+
+
+def _unit_common(out: Path, cache_dir: str | Path | None, ckpt: Path | None, ckpt_sha: str | None, k_max: int,
+                 cfg: NBVConfig) -> tuple:
+    """The unit arguments shared by every episode; absolute paths: a worker may run on another machine, in
+    another working directory."""
+    return (str(out.absolute()), None if cache_dir is None else str(Path(cache_dir).absolute()),
+            None if ckpt is None else str(ckpt.absolute()), ckpt_sha, k_max,
+            SystemTimeModel.fit_to_paper(cfg.arm))  # the fit depends on cfg.arm only
+
+
+def _run_todo(cfg: NBVConfig, executor: ExecutorSpec, targets: list[TargetPlant],
+              todo: dict[tuple[int, int], list[PlannerInfo]], common: tuple, run: NBVRun,
+              progress: Progress | None) -> UnitsReport:
+    """Run the unfinished episodes on `executor`, recording each finished one in `run.computed`."""
     worker_cfg = cfg if cfg.stereo_ckpt is None else cfg.model_copy(
         update={"stereo_ckpt": str(Path(cfg.stereo_ckpt).absolute())})
     cfg_json = worker_cfg.model_dump(mode="json")
@@ -262,18 +299,9 @@ def run_nbv(cfg: NBVConfig, out: str | Path, workers: int | None = None, cache_d
         # one unit per (plant, seed), each episode reported as soon as its files are written
         units = [_episodes_unit(cfg_json, targets[ti], seed, plist, common, on_done=lambda name: finished([name]))
                  for (ti, seed), plist in todo.items()]
-        report = run_units(units, executor)
-    else:
-        units = _pool_units(cfg_json, targets, todo, common, out_dir)
-        report = run_units(units, executor, lambda _u, names: finished(names))
-    _write_tables(run, keys, targets, seeds)
-    for p in (run.steps_csv, run.episodes_csv, run.bounds_csv):
-        record.add_output(p)
-    record.finish(episodes=len(keys), computed=len(run.computed), skipped=len(run.skipped),
-                  planners=[p.label for p in planners], plants=[t.plant_id for t in targets], seeds=seeds,
-                  checkpoint=None if ckpt is None else str(ckpt), system_time="modelled",
-                  executor=executor.describe(), retried_units={k: list(v) for k, v in report.retried.items()})
-    return run
+        return run_units(units, executor)
+    units = _pool_units(cfg_json, targets, todo, common, run.out)
+    return run_units(units, executor, lambda _u, names: finished(names))
 
 
 def _episodes_unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[PlannerInfo], common: tuple,
@@ -301,34 +329,51 @@ def _pool_units(cfg_json: dict, targets: list[TargetPlant], todo: dict[tuple[int
     return units
 
 
-def _write_tables(run: NBVRun, keys: list[EpisodeKey], targets: list[TargetPlant], seeds: list[int]) -> None:
-    """steps.csv / episodes.csv from the episode records (run order), bounds.csv from the visibility caches."""
-    steps, summaries = [], []
+def _folder_records(run: NBVRun, keys: list[EpisodeKey]) -> list[dict]:
+    """Every finished episode record of the folder: this command's episodes in run order, then those of earlier
+    commands into the same folder (other planners, plants or seeds; the config stamp makes them comparable) in
+    (plant, planner, seed) order. An unreadable record that is not this command's is an unfinished episode of
+    an earlier, killed command: it is left out (re-running that command computes it)."""
+    records, mine = [], set()
     for key in keys:
-        rec = read_episode_json(episode_json_path(run.out, key.target.plant_id, key.planner.label, key.seed))
+        path = episode_json_path(run.out, key.target.plant_id, key.planner.label, key.seed)
+        rec = read_episode_json(path)
         if rec is None:
             raise InputError(f"{run.out}: episode {key.name} has no result file after the run")
-        steps += rec["rows"]
-        summaries.append(rec["summary"])
+        records.append(rec)
+        mine.add(path.name)
+    others = [read_episode_json(p) for p in sorted((run.out / "episodes").glob("*.json")) if p.name not in mine]
+    return records + sorted((r for r in others if r is not None),
+                            key=lambda r: (str(r.get("plant")), str(r.get("planner")), int(r.get("seed", 0))))
+
+
+def _write_tables(run: NBVRun, keys: list[EpisodeKey]) -> None:
+    """steps.csv / episodes.csv from every episode record of the folder, bounds.csv from the visibility caches of
+    their (plant, seed) pairs."""
+    records = _folder_records(run, keys)
+    steps = [row for rec in records for row in rec["rows"]]
+    summaries = [rec["summary"] for rec in records]
     write_csv(run.steps_csv, steps, step_columns(steps))
     ep_cols: list[str] = []
     for s in summaries:
         ep_cols += [k for k in s if k not in ep_cols]
     write_csv(run.episodes_csv, summaries, ep_cols)
     run.summaries = summaries
+    pairs = {(k.target.plant_id, k.seed): k.target.species for k in keys}
+    for rec in records:
+        pairs.setdefault((rec["plant"], int(rec["seed"])), rec.get("species"))
     bounds, cols = [], list(BOUND_COLUMNS)
-    for t in targets:
-        for seed in seeds:
-            vis = load_visibility(visibility_path(run.out, t.plant_id, seed))
-            if vis is None:
-                continue
-            for k in range(max((len(a) for d in vis.curves.values() for a in d.values()), default=0)):
-                row: dict[str, Any] = {"plant": t.plant_id, "species": t.species, "seed": seed, "k": k + 1}
-                for suffix, d in vis.curves.items():
-                    for name, a in d.items():
-                        col = f"{name}_coverage_{suffix}"
-                        row[col] = float(a[k]) if k < len(a) else ""
-                        if col not in cols:
-                            cols.append(col)
-                bounds.append(row)
+    for (plant_id, seed), species in pairs.items():
+        vis = load_visibility(visibility_path(run.out, plant_id, seed))
+        if vis is None:
+            continue
+        for k in range(max((len(a) for d in vis.curves.values() for a in d.values()), default=0)):
+            row: dict[str, Any] = {"plant": plant_id, "species": species, "seed": seed, "k": k + 1}
+            for suffix, d in vis.curves.items():
+                for name, a in d.items():
+                    col = f"{name}_coverage_{suffix}"
+                    row[col] = float(a[k]) if k < len(a) else ""
+                    if col not in cols:
+                        cols.append(col)
+            bounds.append(row)
     write_csv(run.bounds_csv, bounds, cols)

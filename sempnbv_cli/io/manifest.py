@@ -1,8 +1,11 @@
 """Run folders: every stage writes `resolved_config.yaml` and `manifest.json` (inputs with hashes,
-seed, package version, start/end time) next to its outputs."""
+seed, package version, start/end time) next to its outputs, and may hold a lock on its folder while it runs
+(docs/architecture.md, run folders)."""
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import functools
 import hashlib
 import json
@@ -17,6 +20,7 @@ from typing import Any
 import yaml
 
 from sempnbv_cli import __version__
+from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import write_json, write_text
 
 
@@ -72,17 +76,20 @@ def machine() -> dict[str, Any]:
 
 
 class RunRecord:
-    """Collects what a stage read and wrote; `finish()` writes the manifest atomically."""
+    """Collects what a stage read and wrote. Nothing is written until the stage accepts the run (`accept()`,
+    after its checks of the folder passed), so a refused run leaves the folder as it was; `finish()` writes
+    the manifest atomically and releases the folder's lock. Use it as a context manager so that the lock is
+    released when the stage raises."""
 
     def __init__(self, out_dir: str | Path, stage: str, config: Any = None, seed: int | None = None,
-                 name: str | None = None):
+                 name: str | None = None, lock: bool = False):
         """Output folder `out_dir`. `config`: the stage's config model, or a dict {section: model} for a
         stage that reads several sections; the resolved config is written so that it can be passed back
         as `--config`. With `name` (a command writing one file, e.g. `sheet.png`) the manifest is
         `<name>.manifest.json` with the resolved config inside it, so that several such outputs can share a
-        folder; otherwise `resolved_config.yaml` + `manifest.json`."""
+        folder; otherwise `resolved_config.yaml` + `manifest.json`. `lock`: hold an exclusive lock on the
+        folder until `finish()` (or the process ends), so that a second run into it refuses (InputError)."""
         self.out_dir = Path(out_dir)
-        self.out_dir.mkdir(parents=True, exist_ok=True)
         self.stage = stage
         self.name = name
         sections = config if isinstance(config, dict) else {stage: config} if config is not None else {}
@@ -91,7 +98,33 @@ class RunRecord:
         self.inputs: dict[str, str] = {}
         self.outputs: list[str] = []
         self.started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-        if config is not None and name is None:
+        self.accepted = False
+        self._made_folder = lock and not self.out_dir.exists()
+        self._lock_fd: int | None = lock_folder(self.out_dir) if lock else None
+
+    def __enter__(self) -> RunRecord:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+    def release(self) -> None:
+        """Release the folder's lock (idempotent); a folder that the lock created for a run that was never
+        accepted is removed again when it is still empty."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)     # closing the descriptor drops the flock
+            self._lock_fd = None
+            if self._made_folder and not self.accepted:
+                with contextlib.suppress(OSError):
+                    self.out_dir.rmdir()
+
+    def accept(self) -> None:
+        """The run passed its checks: create the folder and write `resolved_config.yaml` (atomically, once)."""
+        if self.accepted:
+            return
+        self.accepted = True
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        if self.config and self.name is None:
             write_text(self.out_dir / "resolved_config.yaml", yaml.safe_dump(self.config, sort_keys=False))
 
     def add_input(self, path: str | Path) -> None:
@@ -102,6 +135,8 @@ class RunRecord:
         self.outputs.append(str(Path(path)))
 
     def finish(self, **extra: Any) -> Path:
+        """Write the manifest (accepting the run first if the stage did not) and release the lock."""
+        self.accept()
         manifest = {
             "stage": self.stage,
             "package": "sempnbv-cli",
@@ -124,7 +159,28 @@ class RunRecord:
             manifest["earlier_runs"] = earlier
         if self.name is not None:
             manifest["config"] = self.config
-        return write_json(path, manifest)
+        write_json(path, manifest)
+        self.release()
+        return path
+
+
+def lock_folder(folder: str | Path) -> int:
+    """Take an exclusive, non-blocking flock on `folder` (created if missing) and return its descriptor; the
+    lock lasts until the descriptor is closed or the process ends, even by kill -9. A folder locked by
+    another run raises InputError naming it. No lock file is left behind: the lock is on the folder itself."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError as e:
+        raise InputError(f"{folder}: cannot use as an output folder ({e.strerror})") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise InputError(f"{folder}: another sempnbv run is writing into this folder; wait for it to finish "
+                         "or use another --out") from None
+    return fd
 
 
 #: What a manifest keeps of each earlier invocation in the same folder (a resumed stage), newest last.

@@ -87,3 +87,19 @@ def test_user_errors_are_one_line_with_exit_code_2(tmp_path):
         assert message in " ".join(r.output.split()), (message, r.output)
     r = runner.invoke(app, ["compare", str(tmp_path / "nothing"), "--out", str(tmp_path / "rep")])
     assert r.exit_code == 2 and "not an NBV run folder" in r.output
+
+
+def test_a_refused_run_nbv_keeps_the_folder_and_a_busy_folder_is_refused(tmp_path):
+    from sempnbv_cli.io.manifest import RunRecord
+
+    out = tmp_path / "run"
+    args = ["--planner", "even:27", "--species", "T", "--out", str(out)]
+    assert _run(args, tmp_path).exit_code == 0
+    config, manifest = (out / "resolved_config.yaml").read_text(), (out / "manifest.json").read_text()
+    r = _run([*args, "--set", "nbv.width_px=192"], tmp_path)
+    assert r.exit_code == 2 and "different nbv config" in r.output, r.output
+    with RunRecord(out, "nbv", lock=True):
+        r = _run(args, tmp_path)
+    assert r.exit_code == 2 and "another sempnbv run is writing into this folder" in " ".join(r.output.split())
+    assert "Traceback" not in r.output and str(out.name) in r.output
+    assert (out / "resolved_config.yaml").read_text() == config and (out / "manifest.json").read_text() == manifest

@@ -10,7 +10,7 @@ from sempnbv_cli.episodes.results import read_csv
 from sempnbv_cli.episodes.runner import DEFAULT_CKPT, PlannerInfo, resolve_checkpoint, run_nbv
 from sempnbv_cli.errors import ConfigError, InputError
 from sempnbv_cli.geometry.types import LABEL_COLORS
-from sempnbv_cli.io.manifest import sha256_file
+from sempnbv_cli.io.manifest import RunRecord, sha256_file
 from sempnbv_cli.io.ply import read_ply
 from sempnbv_cli.planners import parse_planner_spec
 
@@ -187,3 +187,36 @@ def test_stereo_depth_episodes_are_labelled_by_depth_and_compared_with_gt(tmp_pa
     assert "## Ground-truth vs stereo depth" in text
     row = next(line for line in text.splitlines() if line.startswith("| even:27 | sgbm |"))
     assert row.split("|")[3].strip() == "1"                  # one common episode (taro, seed 0)
+
+
+def _snapshot(folder):
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_refused_run_changes_nothing_and_a_locked_folder_refuses(tmp_path, plant_cache_dir):
+    out = tmp_path / "run"
+    cfg = tiny_config(species=["T"], planners=["even:27"])
+    run_nbv(cfg, out, cache_dir=plant_cache_dir)
+    before = _snapshot(out)
+    with pytest.raises(InputError, match="different nbv config"):
+        run_nbv(cfg.model_copy(update={"width_px": 192, "height_px": 108}), out, cache_dir=plant_cache_dir)
+    assert _snapshot(out) == before                          # resolved_config.yaml, manifest, stamp: all as they were
+    with RunRecord(out, "nbv", lock=True):                    # another run holds the folder
+        with pytest.raises(InputError, match=r"run: another sempnbv run is writing into this folder"):
+            run_nbv(cfg.model_copy(update={"planners": ["random"]}), out, cache_dir=plant_cache_dir)
+    assert _snapshot(out) == before
+
+
+def test_tables_hold_every_episode_of_the_folder_and_stale_temporaries_go(tmp_path, plant_cache_dir):
+    out = tmp_path / "run"
+    run_nbv(tiny_config(species=["T"], planners=["even:27"]), out, cache_dir=plant_cache_dir)
+    stale = [out / ".steps.csv.k2j3.tmp", out / "episodes" / ".taro-0__random__s0.json.x9.tmp"]
+    for p in stale:
+        p.write_text("half-written by a killed run")
+    run = run_nbv(tiny_config(species=["T"], planners=["random"]), out, cache_dir=plant_cache_dir)
+    assert run.computed == ["taro#0 / random / seed 0"] and not any(p.exists() for p in stale)
+    assert [(e["planner"], e["views"]) for e in read_csv(out / "episodes.csv")] == [("random", "3"), ("even:27", "3")]
+    assert [r["planner"] for r in read_csv(out / "steps.csv")] == ["random"] * 3 + ["even:27"] * 3
+    assert {r["seed"] for r in read_csv(out / "bounds.csv")} == {"0"}
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["planners"] == ["random"] and manifest["episodes_in_folder"] == 2

@@ -3,7 +3,7 @@
 import pytest
 from matplotlib.figure import Figure
 
-from sempnbv_cli.io.atomic import write_png
+from sempnbv_cli.io.atomic import remove_stale_temps, write_png, write_text
 
 
 def test_png_is_written_and_a_failed_save_keeps_the_old_file(tmp_path):
@@ -21,3 +21,14 @@ def test_png_is_written_and_a_failed_save_keeps_the_old_file(tmp_path):
         write_png(out, Broken())
     assert out.read_bytes() == data
     assert [p.name for p in out.parent.iterdir()] == ["fig.png"]            # no temporary file left behind
+
+
+def test_stale_temporaries_of_a_killed_writer_are_removed(tmp_path):
+    out = write_text(tmp_path / "completion.h5", "done")
+    stale = [tmp_path / ".completion.h5.k2j3.tmp", tmp_path / ".steps.csv.x9.tmp"]
+    for p in stale:
+        p.write_text("half")
+    (tmp_path / "notes.tmp").write_text("not ours")
+    assert remove_stale_temps(tmp_path, ["completion.h5"]) == [stale[0]]
+    assert remove_stale_temps(tmp_path) == [stale[1]]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["completion.h5", "notes.tmp"] and out.read_text() == "done"
