@@ -83,18 +83,12 @@ def gen_dataset(
                 raise InputError(f"{scenes}: no scene JSON files")
         else:
             specs = [generate_scene(scfg, i) for i in range(scfg.n)]
-        record = RunRecord(out, "dataset", {"scenes": scfg, "dataset": dcfg}, dcfg.seed)
-        for p in sorted(Path(scenes).glob("*.json")) if scenes is not None else []:
-            record.add_input(p)
         with progress_bar() as bar:
             task = bar.add_task(f"scenes ({spec.label()})", total=len(specs))
             paths = build_dataset(dcfg, specs, out, spec.workers, cache_dir(cache, no_cache),
-                                  lambda _sid: bar.advance(task), executor=spec)
-        for p in paths.values():
-            record.add_output(p)
+                                  lambda _sid: bar.advance(task), executor=spec, scenes_cfg=scfg,
+                                  scene_files=sorted(Path(scenes).glob("*.json")) if scenes is not None else ())
         summary = {k: dataset_info(p)["splits"] for k, p in paths.items()}
-        record.finish(n_scenes=len(specs), splits={k: {s: v["count"] for s, v in sp.items()}
-                                                     for k, sp in summary.items()}, executor=spec.describe())
         for kind, p in paths.items():
             counts = ", ".join(f"{s} {v['count']}" for s, v in summary[kind].items())
             out_console.print(f"{kind}: {p} ({counts})")

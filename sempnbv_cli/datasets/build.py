@@ -1,27 +1,32 @@
 """The data factory: scenes → renders → completion pairs and stereo pairs, one shard per scene.
 
-Shards are written atomically and skipped on re-run, so a killed run resumes; the final HDF5 files are
-merged from the shards in scene order, so the result does not depend on the number of workers.
+Shards are written atomically and skipped on re-run, so a killed run resumes (a damaged shard is named and
+rebuilt); the final HDF5 files are merged from the shards in scene order, so the result does not depend on the
+number of workers. The stage writes its own run record (docs/datasets.md).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import sys
+import zipfile
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from sempnbv_cli.config.models import DatasetConfig
+from sempnbv_cli.config.models import DatasetConfig, ScenesConfig
 from sempnbv_cli.datasets.completion import make_pairs
+from sempnbv_cli.datasets.inspect import dataset_info
 from sempnbv_cli.datasets.splits import model_splits, split_for
 from sempnbv_cli.datasets.stereo import stereo_sample
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.executors import ExecutorSpec, Unit, run_units
-from sempnbv_cli.io.atomic import atomic_path, write_json, write_text
+from sempnbv_cli.io.atomic import atomic_path, remove_stale_temps, write_json, write_text
 from sempnbv_cli.io.hdf5 import COMPLETION, STEREO, H5Writer
+from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.plants.library import PlantCache
 from sempnbv_cli.render.raycast import RaycastRenderer
 from sempnbv_cli.scenes.build import build_scene
@@ -131,38 +136,94 @@ def _build_shard_files(spec_json: dict, cfg_json: dict, shard_dir: str, cache_di
     return spec.id
 
 
+def shard_damage(path: Path) -> str | None:
+    """Why the shard at `path` cannot be read back (its zip directory or a member's CRC is broken: a file cut
+    short by a full disk or a copy), or None when every array of it loads."""
+    try:
+        with np.load(path) as z:
+            for k in z.files:
+                z[k]
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+        return f"{type(e).__name__}: {' '.join(str(e).split())}"
+    return None
+
+
+def _todo(scenes: list[SceneSpec], kinds: tuple[str, ...], shard_dir: Path, log: Callable[[str], None]
+          ) -> tuple[list[SceneSpec], list[str]]:
+    """The scenes whose shards are missing or damaged (a damaged shard is named in `log` and deleted, so that
+    its scene is built again), and the names of the damaged shards."""
+    todo, damaged = [], []
+    for s in scenes:
+        redo = False
+        for k in kinds:
+            path = shard_path(shard_dir, s, k)
+            if not path.is_file():
+                redo = True
+                continue
+            why = shard_damage(path)
+            if why is not None:
+                log(f"{path}: damaged shard ({why}); rebuilding scene {s.id}")
+                damaged.append(path.name)
+                path.unlink()
+                redo = True
+        if redo:
+            todo.append(s)
+    return todo, damaged
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
 def build_dataset(cfg: DatasetConfig, scenes: list[SceneSpec], out_dir: str | Path, workers: int = 1,
                   cache_dir: str | Path | None = None, progress: Callable[[str], None] | None = None,
-                  executor: ExecutorSpec | None = None) -> dict[str, Path]:
-    """Build (or resume) the dataset of `scenes` into `out_dir`: shards/, completion.h5, stereo.h5.
+                  executor: ExecutorSpec | None = None, scenes_cfg: ScenesConfig | None = None,
+                  scene_files: Sequence[str | Path] = (), log: Callable[[str], None] | None = None
+                  ) -> dict[str, Path]:
+    """Build (or resume) the dataset of `scenes` into `out_dir`: shards/, completion.h5, stereo.h5, and the run
+    record (resolved_config.yaml with `scenes_cfg` when given, manifest.json naming the `scene_files` read).
 
     One unit per scene writes that scene's shards; `executor` says where the units run (default: a local pool
-    of `workers` processes). Returns {kind: path}. Shards made with another config make this refuse, naming
-    the folder; scenes that still fail after their retries raise UnitsFailed naming them, after the other
-    scenes' shards are written."""
+    of `workers` processes). Returns {kind: path}. The folder is locked while the build lasts. Shards made with
+    another config make this refuse, naming the folder, and change nothing; a damaged shard is named in `log`
+    (default: stderr) and rebuilt; scenes that still fail after their retries raise UnitsFailed naming them,
+    after the other scenes' shards are written."""
     out = Path(out_dir)
     shard_dir = out / "shards"
-    shard_dir.mkdir(parents=True, exist_ok=True)
     sha = config_sha256(cfg, scenes)
     stamp = shard_dir / "config_sha256.txt"
-    if stamp.is_file() and stamp.read_text().strip() != sha:
-        raise InputError(f"{shard_dir}: shards were built with a different config or scenes; "
-                         "use another --out or delete that folder")
-    write_text(stamp, sha + "\n")
-    todo = [s for s in scenes if not all(shard_path(shard_dir, s, k).is_file() for k in cfg.kinds)]
-    for s in scenes:
-        if s not in todo and progress is not None:
-            progress(s.id)
-    spec = executor or ExecutorSpec("local", workers=max(1, workers))
-    cfg_json = cfg.model_dump(mode="json")
-    cache = None if cache_dir is None else str(Path(cache_dir).absolute())
-    # in this process the renderer may use every core; a worker gets one thread (processes share the cores)
-    nthreads = 0 if spec.in_process(len(todo)) else 1
-    # absolute paths: a worker may run on another machine, in another working directory
-    units = [Unit(f"scene {s.id}", _build_shard_files,
-                  (s.to_json(), cfg_json, str(shard_dir.absolute()), cache, nthreads)) for s in todo]
-    run_units(units, spec, None if progress is None else lambda _u, sid: progress(sid))
-    return merge_shards(cfg, scenes, out, sha)
+    sections = {"scenes": scenes_cfg, "dataset": cfg} if scenes_cfg is not None else {"dataset": cfg}
+    with RunRecord(out, "dataset", sections, cfg.seed, lock=True) as record:
+        if stamp.is_file() and stamp.read_text().strip() != sha:
+            raise InputError(f"{shard_dir}: shards were built with a different config or scenes; "
+                             "use another --out or delete that folder")
+        record.accept()
+        shard_dir.mkdir(parents=True, exist_ok=True)
+        for folder in (out, shard_dir):
+            remove_stale_temps(folder)          # of a killed run: the lock says no other run writes here
+        write_text(stamp, sha + "\n")
+        for p in scene_files:
+            record.add_input(p)
+        todo, damaged = _todo(scenes, cfg.kinds, shard_dir, log or _stderr)
+        for s in scenes:
+            if s not in todo and progress is not None:
+                progress(s.id)
+        spec = executor or ExecutorSpec("local", workers=max(1, workers))
+        cfg_json = cfg.model_dump(mode="json")
+        cache = None if cache_dir is None else str(Path(cache_dir).absolute())
+        # in this process the renderer may use every core; a worker gets one thread (processes share the cores)
+        nthreads = 0 if spec.in_process(len(todo)) else 1
+        # absolute paths: a worker may run on another machine, in another working directory
+        units = [Unit(f"scene {s.id}", _build_shard_files,
+                      (s.to_json(), cfg_json, str(shard_dir.absolute()), cache, nthreads)) for s in todo]
+        run_units(units, spec, None if progress is None else lambda _u, sid: progress(sid))
+        paths = merge_shards(cfg, scenes, out, sha)
+        for p in paths.values():
+            record.add_output(p)
+        splits = {k: {s: v["count"] for s, v in dataset_info(p)["splits"].items()} for k, p in paths.items()}
+        record.finish(n_scenes=len(scenes), splits=splits, computed=len(todo), skipped=len(scenes) - len(todo),
+                      rebuilt_shards=damaged, executor=spec.describe())
+    return paths
 
 
 def merge_shards(cfg: DatasetConfig, scenes: list[SceneSpec], out: Path, sha: str) -> dict[str, Path]:
@@ -177,16 +238,24 @@ def merge_shards(cfg: DatasetConfig, scenes: list[SceneSpec], out: Path, sha: st
         path = out / f"{kind}.h5"
         with H5Writer(path, schema, sha, attrs) as w:
             for s in scenes:
-                with np.load(shard_path(out / "shards", s, kind)) as z:
-                    if "split" not in z.files:
-                        continue
-                    split = z["split"].astype(str)
-                    cols = {k: z[k] for k in z.files if k != "split"}
-                    for name in ("train", "val", "test"):
-                        sel = split == name
-                        if sel.any():
-                            w.append(name, {k: v[sel] for k, v in cols.items()})
+                _merge_shard(w, shard_path(out / "shards", s, kind))
         paths[kind] = path
     write_json(out / "dataset_index.json", {"config_sha256": sha, "scenes": [s.id for s in scenes],
                                             "files": {k: str(p) for k, p in paths.items()}})
     return paths
+
+
+def _merge_shard(w: H5Writer, path: Path) -> None:
+    """Append one shard's rows to their splits; a shard that cannot be read is an InputError naming it."""
+    try:
+        with np.load(path) as z:
+            if "split" not in z.files:
+                return
+            split = z["split"].astype(str)
+            cols = {k: z[k] for k in z.files if k != "split"}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+        raise InputError(f"{path}: damaged shard ({type(e).__name__}); re-run the command to rebuild it") from None
+    for name in ("train", "val", "test"):
+        sel = split == name
+        if sel.any():
+            w.append(name, {k: v[sel] for k, v in cols.items()})

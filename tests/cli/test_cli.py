@@ -113,3 +113,8 @@ def test_gen_dataset_info_and_show(tmp_path):
     assert r.exit_code == 2 and "--index 99" in r.output
     r = runner.invoke(app, ["gen-dataset", "--only", "depth", "--out", str(out)])
     assert r.exit_code == 2 and "--only 'depth'" in r.output
+    config = (out / "resolved_config.yaml").read_text()
+    r = runner.invoke(app, ["gen-dataset", "--config", str(CONFIGS / "ci.yaml"), "--n", "1", "--out", str(out),
+                            "--set", "dataset.width_px=200", "--workers", "1"])
+    assert r.exit_code == 2 and "different config" in r.output, r.output
+    assert (out / "resolved_config.yaml").read_text() == config        # the refused run changed nothing

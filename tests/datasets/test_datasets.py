@@ -166,3 +166,40 @@ def test_plant_cache_is_used_transparently(tmp_path):
     PlantCache(tmp_path).load(PlantRef("taro", 1))
     b = scene_shards(spec, cfg, str(tmp_path))["completion"]
     np.testing.assert_array_equal(a["complete"], b["complete"])
+
+
+TINY = DatasetConfig(width_px=160, height_px=90, kinds=("completion",),
+                     completion={"views_per_plant": 8, "min_partial_points": 50, "complete_points": 2048,
+                                 "partial_points": 256, "classes": ("whole",)})
+
+
+def test_a_damaged_shard_is_named_and_rebuilt_and_stale_temporaries_go(tmp_path):
+    scenes = [_scene([("taro", k + 1)], "whole", f"train-{k:04d}") for k in range(2)]
+    out = tmp_path / "ds"
+    first = _read_all(build_dataset(TINY, scenes, out, 1, tmp_path / "cache")["completion"])
+    manifest = json.loads((out / "manifest.json").read_text())          # the stage writes its own run record
+    assert manifest["stage"] == "dataset" and manifest["computed"] == 2
+    assert "dataset:" in (out / "resolved_config.yaml").read_text()
+    shard = out / "shards" / "train-0001.completion.npz"
+    shard.write_bytes(shard.read_bytes()[: shard.stat().st_size // 2])   # cut short, as by a full disk
+    stale = out / ".completion.h5.k2j3.tmp"                             # left by a kill during the merge
+    stale.write_bytes(b"\x89HDF half")
+    lines = []
+    again = build_dataset(TINY, scenes, out, 1, tmp_path / "cache", log=lines.append)
+    assert len(lines) == 1 and "train-0001.completion.npz: damaged shard" in lines[0]
+    assert not stale.exists() and not list(out.glob(".*.tmp"))
+    b = _read_all(again["completion"])
+    for k in first:
+        np.testing.assert_array_equal(first[k], b[k])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["computed"] == 1 and manifest["rebuilt_shards"] == ["train-0001.completion.npz"]
+
+
+def test_a_refused_build_changes_nothing(tmp_path):
+    scenes = [_scene([("taro", 1)], "whole", "train-0000")]
+    out = tmp_path / "ds"
+    build_dataset(TINY, scenes, out, 1, tmp_path / "cache")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    with pytest.raises(InputError, match="different config"):
+        build_dataset(TINY.model_copy(update={"seed": 9}), scenes, out, 1, tmp_path / "cache")
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
