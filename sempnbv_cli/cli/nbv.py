@@ -134,17 +134,8 @@ def compare(
     """Compare planners from saved runs: Table III (even-8 vs WholeNBV-8 vs SemP-8 per species), Fig. 6–8
     analogues, the oracle curve with its greedy bound, and the modelled system time beside the paper's."""
     with user_errors(ctx):
-        from sempnbv_cli.io.manifest import RunRecord
         from sempnbv_cli.reports.nbv import write_report
 
-        record = RunRecord(out, "compare", {"compare": {"runs": [str(r) for r in runs]}})
         report = write_report(runs, out)
-        for r in runs:
-            for name in ("steps.csv", "episodes.csv", "bounds.csv"):
-                if (Path(r) / name).is_file():
-                    record.add_input(Path(r) / name)
-        for p in [report.markdown, *report.figures]:
-            record.add_output(p)
-        record.finish()
         out_console.print(f"report: {report.markdown}" + (f"; figures: {', '.join(str(p) for p in report.figures)}"
                                                           if report.figures else ""))

@@ -22,20 +22,8 @@ def report(
     analogues, the oracle curve, GT vs stereo depth, planning time and modelled system time, each beside the
     paper's values, with the configuration that produced each input."""
     with user_errors(ctx):
-        from sempnbv_cli.io.manifest import RunRecord
-        from sempnbv_cli.reports.paper import classify, write_paper_report
+        from sempnbv_cli.reports.paper import write_paper_report
 
-        items = [classify(p) for p in inputs]      # a bad input fails here, before anything is written
-        record = RunRecord(out, "report", {"report": {"inputs": [str(p) for p in inputs]}})
-        rep = write_paper_report(items, out)
-        for item in rep.inputs:
-            files = [item.metrics] if item.metrics else [item.folder / n for n in ("steps.csv", "episodes.csv",
-                                                                                    "bounds.csv")]
-            for f in files:
-                if f.is_file():
-                    record.add_input(f)
-        for p in [rep.html, rep.markdown, *rep.figures]:
-            record.add_output(p)
-        record.finish(sections=rep.sections)
+        rep = write_paper_report(inputs, out)
         out_console.print(f"report: {rep.html} (self-contained; Markdown twin {rep.markdown}, "
                           f"{len(rep.figures)} figures beside it)")

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import write_json, write_text
 
 #: Format tag of the per-episode JSON files.
@@ -114,6 +115,30 @@ def write_csv(path: Path, rows: list[dict], columns: list[str]) -> Path:
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:
-    """Rows of a CSV file as dicts of strings."""
-    with open(path, newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))
+    """Rows of a CSV file written by `write_csv`, as dicts of strings. A row with more or fewer fields than the
+    header, or a last line without its newline (a file cut short by a kill, a full disk or a copy), is an
+    InputError naming the file and the line."""
+    path = Path(path)
+    hint = ("the file was cut short or damaged; run the command that wrote it again with the same --out "
+            "(run-nbv rebuilds its tables from episodes/)")
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            rows = []
+            for fields in reader:
+                if not fields:
+                    continue
+                if len(fields) != len(header):
+                    raise InputError(f"{path}, line {reader.line_num}: {len(fields)} fields where the header has "
+                                     f"{len(header)}; {hint}")
+                rows.append(dict(zip(header, fields, strict=True)))
+        with open(path, "rb") as b:
+            size = b.seek(0, io.SEEK_END)
+            if size and (b.seek(size - 1), b.read(1))[1] != b"\n":
+                raise InputError(f"{path}, line {reader.line_num}: the last line ends without a newline; {hint}")
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: not a UTF-8 text file ({e.reason} at byte {e.start})") from None
+    except csv.Error as e:
+        raise InputError(f"{path}: not a CSV file ({e}); {hint}") from None
+    return rows

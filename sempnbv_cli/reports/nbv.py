@@ -22,12 +22,15 @@ from sempnbv_cli.episodes.results import read_csv
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.eval.summary import equivalent_views, improvement_pct, mean_ci
 from sempnbv_cli.io.atomic import write_png, write_text
+from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.paper_values import PAPER_EQUIVALENT_VIEWS, PAPER_SYSTEM_S, PAPER_TABLE3, PAPER_TABLE3_MEAN_PCT
 from sempnbv_cli.plants.library import SPECIES
 
 EVEN_8 = "even:11"
 ORGANS = ("stem", "leaf", "flower")
 _TEXT = {"plant", "species", "planner", "organ", "system_time", "cloud_ply"}
+#: The tables of a run folder that a report reads.
+RUN_TABLES = ("steps.csv", "episodes.csv", "bounds.csv")
 
 
 @dataclass
@@ -69,6 +72,8 @@ def load_runs(runs: Sequence[str | Path]) -> RunTables:
     for run in runs:
         run = Path(run)
         s_path, e_path = run / "steps.csv", run / "episodes.csv"
+        if not run.exists():
+            raise InputError(f"{run}: not found")
         if not (s_path.is_file() and e_path.is_file()):
             raise InputError(f"{run}: not an NBV run folder (steps.csv and episodes.csv expected)")
         fresh = set()
@@ -615,13 +620,22 @@ def nbv_sections(runs: Sequence[str | Path], out: str | Path) -> NBVSections:
 
 
 def write_report(runs: Sequence[str | Path], out: str | Path) -> Report:
-    """Build report.md (+ PNGs) in `out` from the saved runs."""
-    nbv = nbv_sections(runs, out)
-    head = [f"# NBV planner comparison\n\nRuns: {', '.join(f'`{r}`' for r in nbv.runs)}. "
-            f"{nbv.n_episodes} episodes, planners: {', '.join(nbv.planners)}. System times are modelled, "
-            "not measured on a robot."]
-    if nbv.omitted:
-        head.append("Omitted (no data): " + "; ".join(nbv.omitted) + ".")
-    head += [f"Note: {n}" for n in nbv.notes]
-    md = write_text(Path(out) / "report.md", "\n\n".join(head + nbv.sections) + "\n")
+    """Build report.md (+ PNGs) in `out` from the saved runs, with its run record (the folder is locked while
+    it is written)."""
+    with RunRecord(out, "compare", {"compare": {"runs": [str(r) for r in runs]}}, lock=True) as record:
+        nbv = nbv_sections(runs, out)
+        head = [f"# NBV planner comparison\n\nRuns: {', '.join(f'`{r}`' for r in nbv.runs)}. "
+                f"{nbv.n_episodes} episodes, planners: {', '.join(nbv.planners)}. System times are modelled, "
+                "not measured on a robot."]
+        if nbv.omitted:
+            head.append("Omitted (no data): " + "; ".join(nbv.omitted) + ".")
+        head += [f"Note: {n}" for n in nbv.notes]
+        record.accept()
+        md = write_text(Path(out) / "report.md", "\n\n".join(head + nbv.sections) + "\n")
+        for f in (Path(r) / name for r in runs for name in RUN_TABLES):
+            if f.is_file():
+                record.add_input(f)
+        for f in [md, *nbv.figures]:
+            record.add_output(f)
+        record.finish()
     return Report(md, nbv.figures)

@@ -23,8 +23,8 @@ import yaml
 from sempnbv_cli import __version__
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import write_text
-from sempnbv_cli.io.manifest import machine, source_commit
-from sempnbv_cli.reports.nbv import nbv_sections
+from sempnbv_cli.io.manifest import RunRecord, machine, source_commit
+from sempnbv_cli.reports.nbv import RUN_TABLES, nbv_sections
 
 KINDS = ("completion", "stereo", "nbv")
 #: Metrics file of each evaluation kind.
@@ -55,6 +55,8 @@ def classify(path: str | Path | ReportInput) -> ReportInput:
     if isinstance(path, ReportInput):
         return path
     p = Path(path)
+    if not p.exists():
+        raise InputError(f"{p}: not found")
     if p.is_file():
         for kind, name in METRICS_FILE.items():
             if p.name == name:
@@ -260,10 +262,21 @@ def render_html(markdown_text: str, folder: str | Path, title: str = "SemP-NBV r
 
 
 def write_paper_report(inputs: Sequence[str | Path | ReportInput], out: str | Path) -> PaperReport:
-    """Write report.md (+ PNGs) and the self-contained report.html into `out`."""
+    """Write report.md (+ PNGs), the self-contained report.html and the run record into `out` (locked while it
+    is written); a bad input fails before anything is written."""
     out = Path(out)
     items = [classify(p) for p in inputs]
-    text, figures, titles = build_markdown(items, out)
-    md_path = write_text(out / "report.md", text)
-    html_path = write_text(out / "report.html", render_html(text, out))
+    with RunRecord(out, "report", {"report": {"inputs": [str(p) for p in inputs]}}, lock=True) as record:
+        text, figures, titles = build_markdown(items, out)
+        record.accept()
+        md_path = write_text(out / "report.md", text)
+        html_path = write_text(out / "report.html", render_html(text, out))
+        for item in items:
+            files = [item.metrics] if item.metrics else [item.folder / n for n in RUN_TABLES]
+            for f in files:
+                if f.is_file():
+                    record.add_input(f)
+        for f in [html_path, md_path, *figures]:
+            record.add_output(f)
+        record.finish(sections=titles)
     return PaperReport(md_path, html_path, items, figures, titles)

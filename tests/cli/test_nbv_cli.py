@@ -86,6 +86,9 @@ def test_user_errors_are_one_line_with_exit_code_2(tmp_path):
         assert "error:" in r.output and "Traceback" not in r.output, r.output
         assert message in " ".join(r.output.split()), (message, r.output)
     r = runner.invoke(app, ["compare", str(tmp_path / "nothing"), "--out", str(tmp_path / "rep")])
+    assert r.exit_code == 2 and "nothing: not found" in r.output
+    (tmp_path / "empty").mkdir()
+    r = runner.invoke(app, ["compare", str(tmp_path / "empty"), "--out", str(tmp_path / "rep")])
     assert r.exit_code == 2 and "not an NBV run folder" in r.output
 
 

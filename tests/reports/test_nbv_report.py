@@ -59,5 +59,29 @@ def test_sections_without_data_are_left_out_with_a_note(tmp_path):
     assert "## Planners" in md and "## System time" in md
     tables = load_runs([a])
     assert len(tables.episodes) == 4 and tables.bounds == []
-    with pytest.raises(InputError, match="not an NBV run folder"):
+    with pytest.raises(InputError, match="missing: not found"):
         write_report([tmp_path / "missing"], tmp_path / "rep2")
+    with pytest.raises(InputError, match="not an NBV run folder"):
+        write_report([tmp_path], tmp_path / "rep2")
+    assert not (tmp_path / "rep2").exists()                 # refused: no report folder, no run record
+
+
+@pytest.mark.parametrize("command", ["compare", "report"])
+def test_a_truncated_steps_csv_is_a_one_line_error_naming_the_file_and_line(tmp_path, command):
+    from typer.testing import CliRunner
+
+    from sempnbv_cli.cli.app import app
+
+    run = write_run(tmp_path / "run", ["even:11"])
+    steps = run / "steps.csv"
+    text = steps.read_text()
+    n_lines = text.count("\n")
+    steps.write_text(text[: text.rindex(",", 0, len(text) - 1)] + "\n")     # the last row lost its last field
+    res = CliRunner().invoke(app, [command, str(run), "--out", str(tmp_path / "rep")])
+    assert res.exit_code == 2, res.output
+    assert f"steps.csv, line {n_lines}: 16 fields where the header has 17" in " ".join(res.output.split())
+    assert "Traceback" not in res.output
+    steps.write_text(text[:-2])                                            # cut within the last value
+    with pytest.raises(InputError, match=rf"steps.csv, line {n_lines}: the last line ends without a newline"):
+        load_runs([run])
+    assert not (tmp_path / "rep" / "report.md").exists()

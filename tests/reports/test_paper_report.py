@@ -98,6 +98,9 @@ def test_bad_inputs_name_the_file(tmp_path):
     (tmp_path / "empty").mkdir()
     res = runner.invoke(app, ["report", str(tmp_path / "empty"), "--out", str(tmp_path / "r")])
     assert res.exit_code == 2 and "empty: expected an NBV run folder" in res.output
+    res = runner.invoke(app, ["report", str(tmp_path / "nope.json"), "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2 and "nope.json: not found" in res.output and "expected" not in res.output
+    assert not (tmp_path / "r").exists()                    # a refused report leaves no folder behind
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "table2.json").write_text(json.dumps({"rows": {}}))
     res = runner.invoke(app, ["report", str(tmp_path / "bad"), "--out", str(tmp_path / "r")])
