@@ -171,12 +171,13 @@ def import_cmd(
     library: LibraryOpt = Path("plant_library"),
     default_label: Annotated[int | None, typer.Option(
         help="Label (1 stem, 2 leaf, 3 flower) for parts whose name names no organ.")] = None,
+    force: Annotated[bool, typer.Option(help="Replace a plant of the same name in the library.")] = False,
 ) -> None:
     """Import your own plant mesh; it can then be placed in scenes and used as an NBV test plant."""
     with user_errors(ctx):
         if default_label is not None and default_label not in (1, 2, 3):
             raise InputError(f"--default-label {default_label}: expected 1 (stem), 2 (leaf) or 3 (flower)")
-        path, warnings = import_plant(file, name, library, scale, up, default_label)
+        path, warnings = import_plant(file, name, library, scale, up, default_label, force)
         for w in warnings:
             console.print(f"[yellow]warning:[/] {w}", highlight=False)
         mesh = load_imported(path, name=f"user:{name}")

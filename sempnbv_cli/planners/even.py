@@ -1,4 +1,4 @@
-"""Even-space baseline: every n-th pose of the 5×16 hemisphere grid (reference/nbv-planners.md §7).
+"""Even-space baseline: every n-th pose of the 5×16 hemisphere grid (docs/planners.md, even-space).
 
 View 0 is the top-down view (captured by the runner); views 1 … N−1 are the flat grid indices n, 2n, … < 80.
 Two grids: `paper` (the paper's text: φ rows linspace(π/20, 9π/20, 5), k → row k mod 5, column k div 5,
@@ -30,10 +30,16 @@ JITTER_XY_M, JITTER_Z_M = 0.05, 0.10
 MERIDIAN_STEP_DEG = 1.0
 
 
+#: The largest step that still visits a grid pose after the top-down view (79: 2 images).
+MAX_STEP = GRID_SIZE - 1
+
+
 def grid_indices(n: int) -> list[int]:
-    """Flat grid indices n, 2n, … < 80 visited after the top-down view by even-space with step n."""
-    if n < 1:
-        raise ValueError(f"even-space step must be ≥ 1, not {n}")
+    """Flat grid indices n, 2n, … < 80 visited after the top-down view by even-space with step n (1 … 79; a
+    larger step would visit no grid pose and give a top-down-only episode)."""
+    if not 1 <= n <= MAX_STEP:
+        raise ValueError(f"even-space step must be 1 … {MAX_STEP} (the {GRID_SIZE}-pose grid gives 80 … 2 images "
+                         f"with the top-down view), not {n}")
     return list(range(n, GRID_SIZE, n))
 
 

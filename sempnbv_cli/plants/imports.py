@@ -155,12 +155,18 @@ def to_plant_frame(mesh: LabeledMesh, scale: float = 1.0, up: str = "z") -> Labe
 
 
 def import_plant(path: str | Path, name: str, library_dir: str | Path, scale: float = 1.0,
-                 up: str = "z", default_label: int | None = None) -> tuple[Path, list[str]]:
-    """Validate, normalise and store a user plant as `<library>/<name>.ply` (+ `.json` provenance).
+                 up: str = "z", default_label: int | None = None, force: bool = False) -> tuple[Path, list[str]]:
+    """Validate, normalise and store a user plant as `<library>/<name>.ply` (+ `.json` provenance). A plant of
+    that name already in the library is refused unless `force` (scenes record its hash, so replacing it
+    silently would break them).
 
     Returns the stored path and the warnings raised on the way."""
     if not re.fullmatch(r"[a-z0-9][a-z0-9_-]{0,63}", name):
         raise InputError(f"--name {name!r}: use 1–64 lowercase letters, digits, '-' or '_'")
+    out = Path(library_dir) / f"{name}.ply"
+    if not force and (out.exists() or out.with_suffix(".json").exists()):
+        raise InputError(f"{out}: a plant named {name!r} is already in the library; pass --force to replace it "
+                         "or choose another --name")
     path = Path(path)
     raw = read_plant_mesh(path, default_label)
     check_structure(raw, str(path))
@@ -173,7 +179,6 @@ def import_plant(path: str | Path, name: str, library_dir: str | Path, scale: fl
     degenerate = raw.n_faces - dropped - mesh.n_faces
     if degenerate:
         warn.append(f"{path}: {degenerate} zero-area faces were dropped")
-    out = Path(library_dir) / f"{name}.ply"
     write_labeled_ply(out, mesh)
     write_json(out.with_suffix(".json"), {
         "name": name, "source": str(path), "source_sha256": sha256_file(path),

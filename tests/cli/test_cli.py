@@ -32,6 +32,10 @@ def test_export_and_import_round_trip(tmp_path):
     r = runner.invoke(app, ["plants", "import", str(out), "--name", "taro-copy", "--library", str(lib)])
     assert r.exit_code == 0, r.output
     assert (lib / "taro-copy.ply").is_file()
+    r = runner.invoke(app, ["plants", "import", str(out), "--name", "taro-copy", "--library", str(lib)])
+    assert r.exit_code == 2 and "already in the library; pass --force" in " ".join(r.output.split())
+    r = runner.invoke(app, ["plants", "import", str(out), "--name", "taro-copy", "--library", str(lib), "--force"])
+    assert r.exit_code == 0, r.output
     r = runner.invoke(app, ["plants", "list", "--species", "T", "--split", "test", "--library", str(lib),
                             "--no-cache", "--csv", str(tmp_path / "t.csv")])
     assert r.exit_code == 0, r.output

@@ -76,6 +76,7 @@ def test_user_errors_are_one_line_with_exit_code_2(tmp_path):
         (["--planner", "even", "--depth", "net", "--stereo-ckpt", str(tmp_path / "nope.pt")],
          "no stereo checkpoint at"),
         (["--planner", "even", "--depth", "lidar"], "--depth 'lidar'"),
+        (["--planner", "even:1000"], "planner 'even:1000': even-space step must be 1 … 79"),
         (["--planner", "even", "--species", "cactus"], "--species 'cactus'"),
         (["--planner", "even:27", "--scene", str(_umbrella_scene(tmp_path)), "--species", "user:small"],
          "plant user:small: the top-down view"),

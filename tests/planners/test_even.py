@@ -112,5 +112,8 @@ def test_step_beyond_grid_raises():
         planner.plan(_ctx(3))
     with pytest.raises(ValueError):
         EvenSpacePlanner("x", PlannerOptions())
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"step must be 1 … 79 .*not 0"):
         EvenSpacePlanner("0", PlannerOptions())
+    assert EvenSpacePlanner("79", PlannerOptions()).n_views == 2
+    with pytest.raises(ValueError, match=r"step must be 1 … 79 .*not 1000"):   # not a top-down-only episode
+        EvenSpacePlanner("1000", PlannerOptions())

@@ -27,6 +27,17 @@ def test_ply_import_round_trip(tmp_path):
     assert (out.parent / "my-plant.json").is_file()
 
 
+def test_a_repeated_name_is_refused_unless_forced(tmp_path):
+    out, _ = import_plant(write_labeled_ply(tmp_path / "a.ply", _plant(0.3)), "p", tmp_path / "lib")
+    before = out.read_bytes()
+    taller = write_labeled_ply(tmp_path / "b.ply", _plant(0.5))
+    with pytest.raises(InputError, match=r"p\.ply: a plant named 'p' is already in the library; pass --force"):
+        import_plant(taller, "p", tmp_path / "lib")
+    assert out.read_bytes() == before
+    import_plant(taller, "p", tmp_path / "lib", force=True)
+    assert load_imported(out).height_width_m()[0] == pytest.approx(0.5)
+
+
 def test_scale_and_up_axis(tmp_path):
     mm_y_up = _plant(0.3)
     v = mm_y_up.vertices.astype(np.float64)
