@@ -495,7 +495,7 @@ def _oracle(d: _Data, out: Path, figures: list[Path]) -> str | None:
     return ("## Oracle and the greedy bound\n\n![oracle](oracle_bounds.png)\n\nThe greedy ground-truth oracle over "
             "the reachable 5 × 16 grid (top-down first) is an achievable curve; OPT_k is at most greedy/(1 − 1/e) "
             "(residual form with the forced first view) and at most the data-dependent online bound "
-            "(reference/nbv-planners.md §10). Means over plants × seeds." + table)
+            "(docs/planners.md, oracle). Means over plants × seeds." + table)
 
 
 #: Planning-time components of steps.csv (seconds per view); they add up to plan_s.

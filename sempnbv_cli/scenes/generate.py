@@ -10,7 +10,7 @@ import numpy as np
 
 from sempnbv_cli.config.models import PotRange, ScenesConfig
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.io.atomic import write_text
+from sempnbv_cli.io.atomic import remove_stale_temps, write_text
 from sempnbv_cli.io.manifest import RunRecord, sha256_file
 from sempnbv_cli.plants.imports import load_imported
 from sempnbv_cli.plants.library import SPECIES, TEST_VARIANT, PlantRef, library_models
@@ -94,28 +94,31 @@ def write_scenes(cfg: ScenesConfig, out_dir: str | Path, pool: list[PlantRef] | 
                  progress: Callable[[], None] | None = None) -> list[Path]:
     """Write scene specs `<out>/<split>-<index>.json` plus `scenes.csv`, a resolved config and a manifest.
 
-    Re-running skips scenes already written identically, so an interrupted run resumes."""
+    Re-running skips scenes already written identically, so an interrupted run resumes; the folder is locked
+    while the scenes are written."""
     out = Path(out_dir)
-    record = RunRecord(out, "scenes", cfg, cfg.seed)
-    for p in pool or []:
-        record.add_input(p.mesh_path)
     paths, rows = [], ["id,labelling,rows,cols,plants"]
-    for i in range(cfg.n):
-        spec = generate_scene(cfg, i, pool)
-        path = out / f"{spec.id}.json"
-        try:
-            same = path.is_file() and json.loads(path.read_text()) == spec.to_json()
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            same = False
-        if not same:
-            spec.save(path)
-        paths.append(path)
-        record.add_output(path)
-        rows.append(f"{spec.id},{spec.labelling},{spec.rows},{spec.cols},"
-                    + ";".join(p.plant.label for p in spec.pots))
-        if progress is not None:
-            progress()
-    write_text(out / "scenes.csv", "\n".join(rows) + "\n")
-    record.add_output(out / "scenes.csv")
-    record.finish(n_scenes=cfg.n)
+    with RunRecord(out, "scenes", cfg, cfg.seed, lock=True) as record:
+        record.accept()
+        remove_stale_temps(out)             # of a killed run: the lock says no other run writes here
+        for p in pool or []:
+            record.add_input(p.mesh_path)
+        for i in range(cfg.n):
+            spec = generate_scene(cfg, i, pool)
+            path = out / f"{spec.id}.json"
+            try:
+                same = path.is_file() and json.loads(path.read_text()) == spec.to_json()
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                same = False
+            if not same:
+                spec.save(path)
+            paths.append(path)
+            record.add_output(path)
+            rows.append(f"{spec.id},{spec.labelling},{spec.rows},{spec.cols},"
+                        + ";".join(p.plant.label for p in spec.pots))
+            if progress is not None:
+                progress()
+        write_text(out / "scenes.csv", "\n".join(rows) + "\n")
+        record.add_output(out / "scenes.csv")
+        record.finish(n_scenes=cfg.n)
     return paths

@@ -6,6 +6,7 @@ import pytest
 from sempnbv_cli.config import ScenesConfig
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.geometry.types import BACKGROUND, LEAF
+from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.plants.library import SPECIES, TEST_VARIANT, PlantCache, PlantRef
 from sempnbv_cli.scenes.build import build_scene
 from sempnbv_cli.scenes.generate import builtin_test_scene, generate_scene, grid_xy, write_scenes
@@ -90,6 +91,11 @@ def test_write_scenes_resumes_and_records(tmp_path):
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert manifest["seed"] == 3 and len(manifest["outputs"]) == 4
     assert (tmp_path / "resolved_config.yaml").is_file()
+    (tmp_path / ".scenes.csv.k2j3.tmp").write_text("left by a killed run")
+    with RunRecord(tmp_path, "scenes", lock=True), pytest.raises(InputError, match="another sempnbv run"):
+        write_scenes(cfg, tmp_path)                  # a second run into the same folder at once is refused
+    write_scenes(cfg, tmp_path)
+    assert not list(tmp_path.glob(".*.tmp"))
 
 
 @pytest.mark.parametrize("edit, message", [
