@@ -74,12 +74,11 @@ class ConfigFlags:
     def __init__(self, model: type[BaseModel], section: str, *flags: Flag) -> None:
         self.model, self.section, self.flags = model, section, flags
         for f in flags:
-            if f.field not in model.model_fields:
-                raise ValueError(f"{model.__name__} has no field {f.field!r}")
+            field_info(model, f.field)
         self.names = {f.field: (f.decls[0] if f.decls else _default_decl(f.field)) for f in flags}
 
     def _param_name(self, flag: Flag) -> str:
-        return f"{self.section}__{flag.field}"
+        return f"{self.section}__{flag.field.replace('.', '__')}"
 
     def help(self, flag: Flag) -> str:
         return field_help(self.model, flag.field, flag.note, self.section)
@@ -90,7 +89,7 @@ class ConfigFlags:
                                   annotation=self._annotation(f)) for f in self.flags]
 
     def _annotation(self, flag: Flag) -> Any:
-        info = self.model.model_fields[flag.field]
+        info = field_info(self.model, flag.field)
         kind = _cli_type(info.annotation)
         decls = flag.decls or (_default_decl(flag.field),)
         if kind.python is bool:
@@ -107,7 +106,7 @@ class ConfigFlags:
             value = overrides.get(self._param_name(f))
             if value is None or (isinstance(value, list) and not value):
                 continue
-            kind = _cli_type(self.model.model_fields[f.field].annotation)
+            kind = _cli_type(field_info(self.model, f.field).annotation)
             if f.parse is not None:
                 value = f.parse(value)
             elif kind.many and kind.python is str:
@@ -124,12 +123,21 @@ class ConfigFlags:
 
 
 def _default_decl(field: str) -> str:
-    return "--" + field.replace("_", "-")
+    return "--" + field.rsplit(".", 1)[-1].replace("_", "-")
+
+
+def field_info(model: type[BaseModel], field: str) -> Any:
+    """The pydantic FieldInfo of `field`, which may be dotted into nested config models (options.completer)."""
+    head, _, rest = field.partition(".")
+    if head not in model.model_fields:
+        raise ValueError(f"{model.__name__} has no field {head!r}")
+    info = model.model_fields[head]
+    return field_info(info.annotation, rest) if rest else info
 
 
 def field_help(model: type[BaseModel], field: str, note: str = "", section: str = "") -> str:
     """A field's description as option help, with the option's note and the config key and default."""
-    info = model.model_fields[field]
+    info = field_info(model, field)
     text = (info.description or field.replace("_", " ")).rstrip(".")
     text = text[:1].upper() + text[1:]
     if note:

@@ -43,6 +43,8 @@ FLAGS = ConfigFlags(
     Flag("plants", parse=list, metavar="PATH", note="from `plants import`, repeatable"),
     Flag("species", note="ids or abbreviations, e.g. B,BH, repeatable"),
     Flag("depth_source", ("--depth",)),
+    Flag("options.completer", ("--completer",)),
+    Flag("stop_early"),
     Flag("stereo_ckpt", metavar="PATH"),
     Flag("device"),
     Flag("threads"),

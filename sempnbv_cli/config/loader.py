@@ -85,9 +85,10 @@ def load_stage_config(model: type[M], section: str, path: Path | None = None,
         origin[tuple(keys)] = f"--set {expr.strip()}"
     for k, v in (flags or {}).items():
         if v is not None:
-            data[k] = v
-            origin = {key: src for key, src in origin.items() if key[0] != k}
-            origin[(k,)] = (flag_names or {}).get(k) or f"--{k.replace('_', '-')}"
+            keys = tuple(k.split("."))      # a dotted flag field sets a nested one (options.completer)
+            _assign(data, list(keys), v)
+            origin = {key: src for key, src in origin.items() if key[:len(keys)] != keys}
+            origin[keys] = (flag_names or {}).get(k) or f"--{keys[-1].replace('_', '-')}"
     try:
         return model.model_validate(data)
     except ValidationError as e:

@@ -87,3 +87,13 @@ def test_run_nbv_help_shows_the_config_descriptions_and_choices():
                      "(config: nbv.views, default 8).",
                      "Re-runs of a failed unit before the run reports it (config: nbv.retries, default 2)."):
         assert fragment in text, (fragment, text)
+
+
+def test_a_dotted_flag_sets_a_nested_config_field_and_is_blamed_by_its_name():
+    from sempnbv_cli.cli.nbv import FLAGS
+    from sempnbv_cli.errors import ConfigError
+
+    cfg = FLAGS.load(None, ["nbv.options.clearance_m=0.05"], {"nbv__options__completer": "truth"})
+    assert cfg.options.completer == "truth" and cfg.options.clearance_m == 0.05
+    with pytest.raises(ConfigError, match="--completer"):
+        FLAGS.load(None, [], {"nbv__options__completer": "perfect"})
