@@ -22,7 +22,7 @@ from sempnbv_cli.errors import InputError
 SECTION = "completion_train"
 CLASSES = ("whole", "leaf", "stem", "flower")
 
-DeviceOpt = Annotated[str, typer.Option(help="Torch device: cpu or cuda.")]
+DeviceOpt = Annotated[str | None, typer.Option(help="Torch device: cpu or cuda (config: device, default cpu).")]
 ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (config: threads, default 1).")]
 
 
@@ -68,10 +68,11 @@ def train_completion(
     threads: ThreadsOpt = None,
     classes: Annotated[list[str] | None, typer.Option(
         "--classes", help="Train on this pair class only, repeatable (an individual model) (config: classes).")] = None,
-    device: DeviceOpt = "cpu",
+    device: DeviceOpt = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")] = False,
     init_from: Annotated[Path | None, typer.Option(
-        help="Initial weights: a sempnbv checkpoint or an official AdaPoinTr .pth ({'base_model': ...}).")] = None,
+        help="Initial weights: a sempnbv checkpoint or an official AdaPoinTr .pth ({'base_model': ...}) "
+             "(config: init_from).")] = None,
     stop_after: Annotated[int | None, typer.Option(
         help="Stop after this many epochs in this call (continue later with --resume).")] = None,
 ) -> None:
@@ -83,12 +84,13 @@ def train_completion(
             if c not in CLASSES:
                 raise InputError(f"--classes {c!r}: expected one of {', '.join(CLASSES)}")
         flags = {"model": model, "epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed,
-                 "threads": threads, "classes": tuple(classes) if classes else None}
+                 "threads": threads, "classes": tuple(classes) if classes else None, "device": device,
+                 "init_from": str(init_from) if init_from is not None else None}
         cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_, flags)
         from sempnbv_cli.training.completion import train_completion as run
 
         with training_progress() as bar:
-            res = run(cfg, data, out, device=device, resume=resume, init_from=init_from, stop_after=stop_after,
+            res = run(cfg, data, out, resume=resume, stop_after=stop_after,
                       progress=None if bar is None else _train_hook(bar))
         if bar is None:    # another rank under torchrun: rank 0 reports
             return
@@ -96,6 +98,18 @@ def train_completion(
             out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at epoch {res.best_epoch})")
         out_console.print(f"last: {res.last} (epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps)")
         out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
+
+
+def pair_hook(bar, split: str):
+    """Rich progress for evaluation events: start(total), pair()."""
+    task = bar.add_task(f"evaluating {split}", total=None)
+
+    def hook(event: str, **info) -> None:
+        if event == "start":
+            bar.update(task, total=info["total"])
+        elif event == "pair":
+            bar.advance(task)
+    return hook
 
 
 def _individual(values: list[str] | None) -> dict[str, Path]:
@@ -134,7 +148,7 @@ def eval_completion(
     set_: SetOpt = None,
     threads: ThreadsOpt = None,
     seed: Annotated[int | None, typer.Option(help="Seed of the input upsampling (config: seed).")] = None,
-    device: DeviceOpt = "cpu",
+    device: DeviceOpt = None,
     max_pairs: Annotated[int | None, typer.Option(help="Evaluate at most this many pairs per class.")] = None,
     baseline: Annotated[bool, typer.Option(help="Also evaluate the trivial baseline (input upsampled).")] = True,
     figure: Annotated[bool, typer.Option(help="Also draw predictions.png: input, prediction and ground truth of "
@@ -145,44 +159,17 @@ def eval_completion(
     with user_errors(ctx):
         if split not in ("train", "val", "test"):
             raise InputError(f"--split {split!r}: expected train, val or test")
-        cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_, {"threads": threads, "seed": seed})
+        cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_,
+                                {"threads": threads, "seed": seed, "device": device})
         per_class = _individual(individual)
-        if ckpt is None and not per_class:
-            raise InputError("give --ckpt (a combined model) and/or --individual CLASS=PATH")
-        first = ckpt if ckpt is not None else next(iter(per_class.values()))
-        out_dir = out if out is not None else Path(first).parent / "eval"
-        from sempnbv_cli.io.manifest import RunRecord
-        from sempnbv_cli.training.evaluate import evaluate_completion, write_table
+        from sempnbv_cli.training.evaluate import run_eval_completion
 
-        record = RunRecord(out_dir, "completion_eval", {SECTION: cfg}, cfg.seed)
-        for p in [data, *([ckpt] if ckpt is not None else []), *per_class.values()]:
-            record.add_input(p)
         with progress_bar() as bar:
-            task = bar.add_task(f"evaluating {split}", total=None)
-
-            def hook(event: str, **info) -> None:
-                if event == "start":
-                    bar.update(task, total=info["total"])
-                elif event == "pair":
-                    bar.advance(task)
-
-            result = evaluate_completion(data, ckpt, per_class, split=split, device=device, threads=cfg.threads,
-                                         seed=cfg.seed, baseline=baseline, max_pairs=max_pairs, progress=hook)
-        js, md = write_table(result, out_dir)
-        record.add_output(js)
-        record.add_output(md)
-        png = None
-        if figure and ckpt is not None:
-            from sempnbv_cli.models.completion.inference import Completer
-            from sempnbv_cli.training.figures import prediction_figure
-
-            png = prediction_figure(Completer.from_checkpoint(ckpt, device, cfg.threads), data,
-                                    out_dir / "predictions.png", split)
-            if png is not None:
-                record.add_output(png)
-        record.finish(rows={k: v.get("overall") for k, v in result["rows"].items()})
-        console.print(md.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
-        out_console.print(f"table: {md}; json: {js}" + (f"; figure: {png}" if png is not None else ""))
+            res = run_eval_completion(cfg, data, out, ckpt, per_class, split=split, max_pairs=max_pairs,
+                                      baseline=baseline, figure=figure, progress=pair_hook(bar, split))
+        console.print(res.markdown.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
+        figure_note = f"; figure: {res.figure}" if res.figure is not None else ""
+        out_console.print(f"table: {res.markdown}; json: {res.json}{figure_note}; manifest: {res.manifest}")
 
 
 def export_completion(
@@ -193,7 +180,8 @@ def export_completion(
     """Write an inference-only copy of a training checkpoint (no optimiser, scheduler or RNG state): the file
     to ship or to pass to `run-nbv --ckpt`."""
     with user_errors(ctx):
-        from sempnbv_cli.models.completion.checkpoint import export_weights
+        from sempnbv_cli.models.completion.checkpoint import KIND
+        from sempnbv_cli.training.export import export_checkpoint
 
-        path = export_weights(src, dst)
+        path = export_checkpoint(KIND, src, dst)
         out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")

@@ -16,15 +16,13 @@ from sempnbv_cli.cli.common import (
     training_progress,
     user_errors,
 )
+from sempnbv_cli.cli.completion import DeviceOpt, ThreadsOpt, pair_hook
 from sempnbv_cli.config import load_stage_config
 from sempnbv_cli.config.stereo import StereoTrainConfig
 from sempnbv_cli.errors import InputError
 
 SECTION = "stereo_train"
 SGBM_SECTION = "sgbm"
-
-DeviceOpt = Annotated[str, typer.Option(help="Torch device: cpu or cuda.")]
-ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (config: threads).")]
 
 
 def _train_hook(bar):
@@ -65,10 +63,11 @@ def train_stereo(
     lr: Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed (config: seed).")] = None,
     threads: ThreadsOpt = None,
-    device: DeviceOpt = "cpu",
+    device: DeviceOpt = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")] = False,
     init_from: Annotated[Path | None, typer.Option(
-        help="Initial weights: another stereo checkpoint (e.g. trained on the generic set).")] = None,
+        help="Initial weights: another stereo checkpoint (e.g. trained on the generic set) "
+             "(config: init_from).")] = None,
     stop_after: Annotated[int | None, typer.Option(
         help="Stop after this many steps in this call (continue later with --resume).")] = None,
 ) -> None:
@@ -77,15 +76,13 @@ def train_stereo(
     `torchrun --nproc_per_node N` the N processes share each step's batch (--batch-size stays the global
     batch); rank 0 writes the run folder."""
     with user_errors(ctx):
-        if model is not None and model not in ("tiny", "paper"):
-            raise InputError(f"--model {model!r}: expected tiny or paper")
         flags = {"model": model, "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed,
-                 "threads": threads}
+                 "threads": threads, "device": device, "init_from": str(init_from) if init_from is not None else None}
         cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, flags)
         from sempnbv_cli.training.stereo import train_stereo as run
 
         with training_progress() as bar:
-            res = run(cfg, data, out, device=device, resume=resume, init_from=init_from, stop_after=stop_after,
+            res = run(cfg, data, out, resume=resume, stop_after=stop_after,
                       progress=None if bar is None else _train_hook(bar))
         if bar is None:    # another rank under torchrun: rank 0 reports
             return
@@ -123,43 +120,25 @@ def eval_stereo(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     threads: ThreadsOpt = None,
-    device: DeviceOpt = "cpu",
+    device: DeviceOpt = None,
 ) -> None:
     """Evaluate stereo checkpoints and SGBM like the paper's Table II: Bad 0.5 / 2 / 4 / 5 (%) and EPE (px) per
     image, averaged, on all valid pixels and on plant pixels, beside the paper's values."""
     with user_errors(ctx):
         if split not in ("train", "val", "test"):
             raise InputError(f"--split {split!r}: expected train, val or test")
-        cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, {"threads": threads})
+        cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, {"threads": threads, "device": device})
         from sempnbv_cli.models.stereo.sgbm import SGBMConfig
 
         sgbm_cfg = load_stage_config(SGBMConfig, SGBM_SECTION, config, set_)
         checkpoints = _labelled(ckpt)
-        from sempnbv_cli.io.manifest import RunRecord
-        from sempnbv_cli.training.stereo_eval import evaluate_stereo, write_table
+        from sempnbv_cli.training.stereo_eval import run_eval_stereo
 
-        record = RunRecord(out, "stereo_eval", {SECTION: cfg, SGBM_SECTION: sgbm_cfg}, cfg.seed)
-        for p in [data, *checkpoints.values()]:
-            record.add_input(p)
         with progress_bar() as bar:
-            task = bar.add_task(f"evaluating {split}", total=None)
-
-            def hook(event: str, **info) -> None:
-                if event == "start":
-                    bar.update(task, total=info["total"])
-                elif event == "pair":
-                    bar.advance(task)
-
-            result = evaluate_stereo(data, checkpoints, sgbm=sgbm, sgbm_config=sgbm_cfg, split=split,
-                                     max_pairs=max_pairs, device=device, threads=cfg.threads,
-                                     iters=iters or cfg.valid_iters, progress=hook)
-        js, md = write_table(result, out)
-        record.add_output(js)
-        record.add_output(md)
-        record.finish(pairs=result["pairs"], rows={k: {s: v[s] for s in ("all", "plant")}
-                                                   for k, v in result["rows"].items()})
-        console.print(md.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
-        out_console.print(f"table: {md}; json: {js}")
+            res = run_eval_stereo(cfg, sgbm_cfg, data, out, checkpoints, sgbm=sgbm, split=split,
+                                  max_pairs=max_pairs, iters=iters, progress=pair_hook(bar, split))
+        console.print(res.markdown.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
+        out_console.print(f"table: {res.markdown}; json: {res.json}; manifest: {res.manifest}")
 
 
 def export_stereo(
@@ -170,7 +149,8 @@ def export_stereo(
     """Write an inference-only copy of a stereo training checkpoint (no optimiser or scheduler state): the file
     to ship or to pass to `stereo predict --ckpt` and `run-nbv --depth net --stereo-ckpt`."""
     with user_errors(ctx):
-        from sempnbv_cli.models.stereo.checkpoint import export_weights
+        from sempnbv_cli.models.stereo.checkpoint import KIND
+        from sempnbv_cli.training.export import export_checkpoint
 
-        path = export_weights(src, dst)
+        path = export_checkpoint(KIND, src, dst)
         out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")

@@ -1,5 +1,6 @@
 """Typed per-stage configs, safe YAML loading and `--set` overrides."""
 
+from sempnbv_cli.config.completion_train import CompletionTrainConfig
 from sempnbv_cli.config.loader import load_stage_config, parse_set, read_yaml
 from sempnbv_cli.config.models import (
     CompletionRecipe,
@@ -9,7 +10,6 @@ from sempnbv_cli.config.models import (
     ScenesConfig,
     StereoRecipe,
 )
-from sempnbv_cli.config.training import CompletionTrainConfig
 
 __all__ = [
     "CompletionRecipe", "CompletionTrainConfig", "DatasetConfig", "PlantsConfig", "PotRange", "ScenesConfig",

@@ -1,4 +1,4 @@
-"""Typed config of the stereo-training stage (`stereo_train` section; reference/stereo.md §1.3)."""
+"""Typed config of the stereo-training stage (`stereo_train` section; docs/stereo.md)."""
 
 from __future__ import annotations
 
@@ -48,6 +48,9 @@ class StereoTrainConfig(BaseModel):
     threads: int = Field(1, ge=1, le=256, description="torch CPU threads")
     workers: int = Field(0, ge=0, le=64, description="DataLoader worker processes (0: load in the main process)")
     seed: int = Field(0, ge=0, description="seed of model init, data order, crops and augmentation")
+    device: str = Field("cpu", description="torch device: cpu or cuda[:k] (under torchrun cuda means cuda:LOCAL_RANK)")
+    init_from: str | None = Field(None, description="initial weights: another stereo checkpoint (fine-tuning, e.g. "
+                                  "generic → plants); not read when resuming. null: random init")
 
     @model_validator(mode="after")
     def _check(self) -> StereoTrainConfig:

@@ -1,9 +1,9 @@
-"""A torch Dataset over completion.h5 with the paper's input pipeline (reference/completion.md §6).
+"""A torch Dataset over completion.h5 with the paper's input pipeline (docs/completion.md).
 
 Per pair: one of the 8 partials (random in training, rendering 0 for evaluation as upstream `test()`), its
 valid points upsampled to 2048 the PCNv2 `UpSamplePoints` way (`pcn_upsample_indices`), metres, no
 rescaling; in training, random mirroring of partial and GT together (`MIRRORS`). The HDF5 file is opened
-lazily, once per process, so the Dataset can be handed to DataLoader workers.
+lazily, once per process (`H5SplitDataset`), so the Dataset can be handed to DataLoader workers.
 
 Randomness is a pure function of (seed, epoch, row): `sample_rng`. The same sample is drawn whatever the
 worker count, the order of requests or an interruption and resume.
@@ -11,16 +11,15 @@ worker count, the order of requests or an interruption and resume.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import Dataset
 
+from sempnbv_cli.datasets.torch_h5 import H5SplitDataset
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.io.hdf5 import COMPLETION, SPLITS, decode, open_dataset, split_length
+from sempnbv_cli.io.hdf5 import COMPLETION, decode, open_dataset, split_length
 
 #: Points fed to AdaPoinTr.
 N_INPUT = 2048
@@ -28,7 +27,7 @@ N_INPUT = 2048
 EVAL_PARTIAL = 0
 
 #: Mirror sign vectors and their probabilities, upstream `RandomMirrorPoints` with z up instead of y up:
-#: PCN objects are y-up and upstream mirrors the two horizontal axes x and z; our data are z-up (DESIGN §4),
+#: PCN objects are y-up and upstream mirrors the two horizontal axes x and z; our data are z-up (docs/architecture.md),
 #: so we mirror x and y. rnd ≤ 0.25: x and y; ≤ 0.5: x; ≤ 0.75: y; else nothing.
 MIRRORS = np.array([[-1, -1, 1], [-1, 1, 1], [1, -1, 1], [1, 1, 1]], dtype=np.float32)
 
@@ -83,7 +82,7 @@ def mirror(xyz: np.ndarray, signs: np.ndarray) -> np.ndarray:
     return (np.asarray(xyz, dtype=np.float32) * signs).astype(np.float32)
 
 
-class CompletionH5Dataset(Dataset):
+class CompletionH5Dataset(H5SplitDataset):
     """Pairs of one split of completion.h5: {"partial" (2048,3) float32 m, "complete" (M,3) float32 m,
     "row" int (row in the split), "class" str}.
 
@@ -98,11 +97,8 @@ class CompletionH5Dataset(Dataset):
     def __init__(self, path: str | Path, split: str, classes: Sequence[str] | None = None, train: bool = True,
                  seed: int = 0, mirror: bool = True, n_input: int = N_INPUT, max_pairs: int | None = None,
                  centre: bool = True):
-        if split not in SPLITS:
-            raise InputError(f"split {split!r}: expected one of {', '.join(SPLITS)}")
-        self.path = Path(path)
-        self.split, self.train, self.seed, self.mirror, self.n_input = split, train, int(seed), mirror, n_input
-        self.epoch, self.centre = 0, centre
+        super().__init__(path, split)
+        self.train, self.seed, self.mirror, self.n_input, self.centre = train, int(seed), mirror, n_input, centre
         with open_dataset(self.path, COMPLETION) as f:
             n = split_length(f, split)
             cls = decode(f[split]["class"][:]) if n else []
@@ -120,46 +116,11 @@ class CompletionH5Dataset(Dataset):
             pick = np.unique(np.linspace(0, len(self.rows) - 1, max_pairs).round().astype(int))
             self.rows = [self.rows[k] for k in pick]
         self.classes = [cls[i] for i in self.rows]
-        self._f = None
-        self._pid = None
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def set_epoch(self, epoch: int) -> None:
-        """Select the random stream of training epoch `epoch` (partial choice, upsampling, mirroring)."""
-        self.epoch = int(epoch)
-
-    def __getstate__(self) -> dict:
-        state = dict(self.__dict__)
-        state["_f"], state["_pid"] = None, None   # h5py handles do not cross processes: reopen in the worker
-        return state
-
-    def _group(self):
-        if self._f is None or self._pid != os.getpid():
-            import h5py
-
-            try:
-                self._f = h5py.File(self.path, "r")
-            except OSError as e:
-                raise InputError(f"{self.path}: not a readable HDF5 file (corrupt or truncated?): {e}") from None
-            self._pid = os.getpid()
-        return self._f[self.split]
-
-    def close(self) -> None:
-        """Close this process's file handle (it is reopened on the next access)."""
-        if self._f is not None:
-            self._f.close()
-        self._f, self._pid = None, None
 
     def read(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Raw arrays of item i: complete (M,3), partials (V,P,3) zero-padded, partial_count (V,)."""
-        g = self._group()
-        row = self.rows[i]
-        try:
-            return g["complete"][row], g["partial"][row], g["partial_count"][row]
-        except (OSError, KeyError) as e:
-            raise InputError(f"{self.path}: cannot read {self.split} row {row} (damaged file?): {e}") from None
+        raw = self.read_row(i, ("complete", "partial", "partial_count"))
+        return raw["complete"], raw["partial"], raw["partial_count"]
 
     def __getitem__(self, i: int) -> dict:
         complete, partials, counts = self.read(i)

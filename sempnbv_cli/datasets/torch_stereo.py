@@ -1,5 +1,5 @@
 """A torch Dataset over stereo.h5 (the plant set or the generic set, schema `sempnbv.stereo`) with the
-training input pipeline of IGEV / RAFT-Stereo (reference/stereo.md §1.3), minus spatial scaling and flips.
+training input pipeline of IGEV / RAFT-Stereo (docs/stereo.md), minus spatial scaling and flips.
 
 Training samples: a random crop (the same window in left, right, disparity and valid; with `y_jitter_px` the
 right window moves up or down by a few pixels, simulating imperfect rectification), and photometric jitter
@@ -13,16 +13,15 @@ epoch set by `set_epoch`) or `ds[(epoch, i)]` (what the training loop's batch sa
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import Dataset
 
+from sempnbv_cli.datasets.torch_h5 import H5SplitDataset
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.io.hdf5 import SPLITS, STEREO, decode, open_dataset, split_length
+from sempnbv_cli.io.hdf5 import STEREO, decode, open_dataset, split_length
 
 #: ITU-R 601 luma weights (torchvision's grayscale), RGB order.
 _LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
@@ -87,7 +86,7 @@ def holdout_rows(scenes: list[str], n_val: int, seed: int) -> tuple[list[int], l
     return [i for i, s in enumerate(scenes) if s not in held], [val_all[k] for k in pick]
 
 
-class StereoH5Dataset(Dataset):
+class StereoH5Dataset(H5SplitDataset):
     """Pairs of one split of stereo.h5: {"left", "right" (3,h,w) float32 0..255, "disparity" (1,h,w) float32
     px (left view, 0 where invalid), "valid" (1,h,w) bool, "semantic" (h,w) uint8, "row" int}.
 
@@ -96,9 +95,8 @@ class StereoH5Dataset(Dataset):
 
     def __init__(self, path: str | Path, split: str, rows: list[int] | None = None, train: bool = False,
                  crop_hw: tuple[int, int] | None = None, augment: StereoAugment | None = None, seed: int = 0):
-        if split not in SPLITS:
-            raise InputError(f"split {split!r}: expected one of {', '.join(SPLITS)}")
-        self.path, self.split, self.train, self.seed = Path(path), split, train, int(seed)
+        super().__init__(path, split)
+        self.train, self.seed = train, int(seed)
         self.augment = augment if augment is not None else StereoAugment()
         with open_dataset(self.path, STEREO) as f:
             n = split_length(f, split)
@@ -119,46 +117,11 @@ class StereoH5Dataset(Dataset):
                 raise InputError(f"{self.path}: crop {ch}×{cw} px (+ y-jitter {self.augment.y_jitter_px}) does not "
                                  f"fit the {h}×{w} images; choose a smaller crop_hw")
         self.crop_hw = crop_hw
-        self.epoch = 0
-        self._f = None
-        self._pid = None
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def set_epoch(self, epoch: int) -> None:
-        self.epoch = int(epoch)
-
-    def __getstate__(self) -> dict:
-        state = dict(self.__dict__)
-        state["_f"], state["_pid"] = None, None   # h5py handles do not cross processes: reopen in the worker
-        return state
-
-    def _group(self):
-        if self._f is None or self._pid != os.getpid():
-            import h5py
-
-            try:
-                self._f = h5py.File(self.path, "r")
-            except OSError as e:
-                raise InputError(f"{self.path}: not a readable HDF5 file (corrupt or truncated?): {e}") from None
-            self._pid = os.getpid()
-        return self._f[self.split]
-
-    def close(self) -> None:
-        if self._f is not None:
-            self._f.close()
-        self._f, self._pid = None, None
 
     def read(self, i: int) -> dict[str, np.ndarray]:
         """Raw arrays of item i: left, right (H,W,3) uint8, disparity (H,W) float32, valid (H,W) bool,
         semantic (H,W) uint8."""
-        g = self._group()
-        row = self.rows[i]
-        try:
-            return {k: g[k][row] for k in ("left", "right", "disparity", "valid", "semantic")}
-        except (OSError, KeyError) as e:
-            raise InputError(f"{self.path}: cannot read {self.split} row {row} (damaged file?): {e}") from None
+        return self.read_row(i, ("left", "right", "disparity", "valid", "semantic"))
 
     def __getitem__(self, key: int | tuple[int, int]) -> dict:
         epoch, i = key if isinstance(key, tuple) else (self.epoch, key)

@@ -1,4 +1,4 @@
-"""HDF5 dataset files: schemas, an appending writer and a validating reader (DESIGN.md §4).
+"""HDF5 dataset files: schemas, an appending writer and a validating reader (data contracts: docs/architecture.md).
 
 One file per dataset; root attributes `schema`, `schema_version`, `created_by`, `config_sha256`; one group
 per split (`train`, `val`, `test`) holding equally long, chunked and compressed datasets.
@@ -139,3 +139,13 @@ def split_length(f, split: str) -> int:
 def decode(values: np.ndarray) -> list[str]:
     """Fixed-length byte strings from HDF5 → Python strings."""
     return [v.decode() if isinstance(v, bytes) else str(v) for v in np.asarray(values).tolist()]
+
+
+def require_finite(values: np.ndarray, path: str | Path, split: str, field: str, row: int) -> None:
+    """An InputError naming the file, split, field and row when the float array `values` holds NaN or inf (a
+    schema-valid file can still carry them; training, evaluation and figures would fail far from the cause)."""
+    a = np.asarray(values)
+    if a.dtype.kind in "fc" and not np.isfinite(a).all():
+        bad = int(a.size - np.count_nonzero(np.isfinite(a)))
+        raise InputError(f"{path}: {split}/{field} row {row} holds {bad} non-finite value(s) (NaN or inf); "
+                         "regenerate the dataset or drop that row")

@@ -66,6 +66,8 @@ def torch_load(path: str | Path, map_location: str | torch.device = "cpu") -> An
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: checkpoint not found")
+    if not _looks_like_torch_file(p):
+        raise InputError(f"{p}: not a PyTorch checkpoint (neither a torch zip archive nor a pickle; wrong file?)")
     try:
         return torch.load(p, map_location=map_location, weights_only=True)
     except pickle.UnpicklingError as e:
@@ -77,3 +79,12 @@ def torch_load(path: str | Path, map_location: str | torch.device = "cpu") -> An
     except Exception as e:  # torch.load of arbitrary bytes raises anything from IndexError to RuntimeError
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise InputError(f"{p}: not a readable checkpoint (corrupt or truncated?): {first}") from None
+
+
+def _looks_like_torch_file(path: Path) -> bool:
+    """Whether `path` starts like a torch.save file: a zip archive (torch ≥ 1.6) or a pickle (the legacy
+    format starts with protocol opcode 0x80). Random bytes would otherwise reach the unpickler, whose complaint
+    reads as if the file held Python objects."""
+    with open(path, "rb") as f:
+        head = f.read(4)
+    return head.startswith(b"PK") or head[:1] == b"\x80"

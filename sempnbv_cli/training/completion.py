@@ -1,11 +1,12 @@
-"""`sempnbv train-completion`: AdaPoinTr training on completion.h5 (reference/completion.md §5, §6, §8).
+"""`sempnbv train-completion`: AdaPoinTr training on completion.h5 (docs/completion.md).
 
 Loss: the model's PoinTr loss (CD-L1 of coarse and dense outputs + 0.5 × denoising CD-L1), optionally on a
 random subset of `chamfer_subsample` points of GT and dense prediction. AdamW without decay on biases and
 1-D parameters, gradient-norm clipping, a per-step LR schedule (`schedules.lr_factor`). Validation every
 `val_every` epochs: mean per-pair CD-l1 (×1000, PoinTr scale) of the dense output against all GT points of
 the val split (partial 0, as upstream `validate`). Every epoch writes `last.pt`; the best val CD-l1 also
-`best.pt` (`checkpoint.py` has the format); `history.json` lists the per-epoch metrics.
+`best.pt` (`models.checkpoint` has the format, `training.run` the run-folder scaffold); `history.json` lists
+the per-epoch metrics.
 
 Determinism: everything random is drawn from the seed: model init from (seed), the epoch's pair order from
 (seed, epoch), each pair's partial / upsampling / mirroring from (seed, epoch, row) (`sample_rng`), and the
@@ -27,8 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -36,55 +36,29 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
-from sempnbv_cli.config.training import CompletionTrainConfig
+from sempnbv_cli.config.completion_train import CompletionTrainConfig
 from sempnbv_cli.datasets.torch_completion import CompletionH5Dataset
 from sempnbv_cli.errors import ConfigError, InputError
-from sempnbv_cli.io.atomic import write_json
-from sempnbv_cli.io.manifest import RunRecord
-from sempnbv_cli.models.completion.checkpoint import (
-    extract_state_dict,
-    load_checkpoint,
-    load_weights,
-    model_config_from_plain,
-    save_checkpoint,
-)
-from sempnbv_cli.models.weights import plain, torch_load
+from sempnbv_cli.models.completion.checkpoint import KIND as CHECKPOINT
 from sempnbv_cli.training.common import derive_seed
 from sempnbv_cli.training.distributed import (
     DistContext,
     all_gather_objects,
     all_reduce_sum,
-    barrier,
-    launch_env,
-    local_batch_size,
     local_batchnorm,
-    process_group,
     shard,
     shard_bounds,
     wrap_model,
 )
+from sempnbv_cli.training.run import Progress, RunKind, TrainingRun, TrainResult, launch, update_best
 from sempnbv_cli.training.schedules import bn_momentum, make_scheduler, param_groups, set_bn_momentum
+from sempnbv_cli.workers import torch_threads
 
-#: Config fields a resumed run may change; any other difference is refused.
-RESUME_MAY_CHANGE = ("epochs", "val_every", "val_max_pairs", "threads", "workers")
-#: Progress callback: progress(event, **info), events epoch_start(epoch, steps), step(loss, lr),
-#: val_start(pairs), val_step(), epoch_end(metrics).
-Progress = Callable[..., None]
-
-
-@dataclass
-class TrainResult:
-    """Where a training run left its outputs, and its summary."""
-
-    out_dir: Path
-    last: Path
-    best: Path | None
-    epochs_done: int
-    steps: int
-    best_metric: str
-    best_value: float | None
-    best_epoch: int | None
-    history: list[dict] = field(default_factory=list)
+#: Config fields a resumed run may change besides the run-level ones; any other difference is refused.
+RESUME_MAY_CHANGE = ("epochs", "val_every", "val_max_pairs")
+RUN_KIND = RunKind("completion_train", CHECKPOINT, RESUME_MAY_CHANGE, "epoch")
+#: Progress events: epoch_start(epoch, steps), step(loss, lr), val_start(pairs), val_step(), epoch_end(metrics).
+__all__ = ["Progress", "TrainResult", "train_completion"]
 
 
 def with_dense(out: Any, dense: torch.Tensor) -> Any:
@@ -185,100 +159,69 @@ def validate(model: torch.nn.Module, ds: CompletionH5Dataset, device: torch.devi
     return float(np.mean(values)) if values else math.nan
 
 
-def _check_resume(ckpt: dict, cfg: CompletionTrainConfig, path: Path) -> None:
-    old = ckpt.get("train_config") or {}
-    new = cfg.model_dump(mode="json")
-    diff = [f"{k} ({old.get(k)!r} → {v!r})" for k, v in new.items() if k not in RESUME_MAY_CHANGE and old.get(k) != v]
-    if diff:
-        raise ConfigError(f"{path}: --resume with a config that differs from the run's in {', '.join(diff)}; "
-                          f"only {', '.join(RESUME_MAY_CHANGE)} may change (or use another --out)")
+def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Path, resume: bool = False,
+                     stop_after: int | None = None, model_config: Any = None,
+                     progress: Progress | None = None) -> TrainResult:
+    """The train-completion stage: train the model of `cfg.model` on the train split of `data` (completion.h5)
+    into `out` (on `cfg.device`, from `cfg.init_from`'s weights if given).
 
-
-def train_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Path, device: str = "cpu",
-                     resume: bool = False, init_from: str | Path | None = None, stop_after: int | None = None,
-                     model_config: Any = None, progress: Progress | None = None) -> TrainResult:
-    """Train the completion model of `cfg.model` on the train split of `data` (completion.h5) into `out`.
-
-    `resume`: continue from `out/last.pt` (same config except RESUME_MAY_CHANGE). `init_from`: initial weights
-    from a sempnbv checkpoint or an official AdaPoinTr one ({"base_model": state_dict}, `module.` stripped;
-    ignored when resuming). `stop_after`: end after this many epochs in this call (resume later).
-    `model_config`: an AdaPoinTrConfig to use instead of COMPLETION_CONFIGS[cfg.model] (tests, experiments).
-    Writes last.pt, best.pt, history.json, resolved_config.yaml and manifest.json.
+    `resume`: continue from `out/last.pt` (the same config but for RESUME_MAY_CHANGE and the run-level fields).
+    `stop_after`: end after this many epochs in this call (resume later). `model_config`: an AdaPoinTrConfig to
+    use instead of COMPLETION_CONFIGS[cfg.model] (tests, experiments). Writes last.pt, best.pt, history.json,
+    resolved_config.yaml and manifest.json.
 
     Under torchrun (WORLD_SIZE/RANK/LOCAL_RANK set) every process calls this with the same arguments; see the
     module docstring; `device` cuda then means cuda:LOCAL_RANK. Every rank returns the same result."""
-    local_batch_size(cfg.batch_size, launch_env())     # a config error on every rank, before any collective
-    with process_group(device) as (dist_ctx, dev):
-        return _train_completion(cfg, Path(data), Path(out), dev, dist_ctx, resume, init_from, stop_after,
-                                 model_config, progress if dist_ctx.is_main else None)
+    return launch(cfg, lambda dctx, dev, prog: _train_completion(cfg, Path(data), Path(out), dev, dctx, resume,
+                                                                stop_after, model_config, prog), progress)
 
 
-def _train_completion(cfg: CompletionTrainConfig, data: Path, out: Path, dev: torch.device, dctx: DistContext,
-                      resume: bool, init_from: str | Path | None, stop_after: int | None, model_config: Any,
-                      progress: Progress | None) -> TrainResult:
-    from sempnbv_cli.models.completion import COMPLETION_CONFIGS
-
-    last_path, best_path = out / "last.pt", out / "best.pt"
-    if not resume and last_path.exists():
-        raise InputError(f"{out}: already holds a training run (last.pt); pass --resume to continue it or "
-                         "choose another --out")
-    if resume and not last_path.exists():
-        raise InputError(f"{last_path}: checkpoint not found, nothing to resume (drop --resume to start)")
+def _datasets(cfg: CompletionTrainConfig, data: Path) -> tuple[CompletionH5Dataset, ...]:
+    """(train, val, BatchNorm calibration) datasets of a run; an InputError when train has no pairs."""
     train_ds = CompletionH5Dataset(data, "train", cfg.classes, train=True, seed=cfg.seed, mirror=cfg.mirror)
     if len(train_ds) == 0:
         raise InputError(f"{data}: the train split has no pairs of class(es) {', '.join(cfg.classes)}")
     val_ds = CompletionH5Dataset(data, "val", cfg.classes, train=False, seed=cfg.seed, max_pairs=cfg.val_max_pairs)
     calib_ds = CompletionH5Dataset(data, "train", cfg.classes, train=False, seed=cfg.seed,
                                    max_pairs=BN_CALIBRATION_PAIRS)
-    ckpt = load_checkpoint(last_path) if resume else None
-    if ckpt is not None:
-        _check_resume(ckpt, cfg, last_path)
-        mcfg = model_config_from_plain(ckpt["model_config"], str(last_path))
-        expected = model_config if model_config is not None else COMPLETION_CONFIGS[cfg.model]
-        changed = [f.name for f in dataclasses.fields(mcfg) if getattr(mcfg, f.name) != getattr(expected, f.name)]
-        if changed:
-            # e.g. a run folder left by an older version whose `tiny` had other sizes: resuming would quietly
-            # finish (or export) that older model
-            raise ConfigError(f"{last_path}: --resume: the run's {cfg.model!r} model differs from this version's "
-                              f"in {', '.join(changed)}; finish it with the version that started it, or choose "
-                              "another --out")
-    else:
-        mcfg = model_config if model_config is not None else COMPLETION_CONFIGS[cfg.model]
+    return train_ds, val_ds, calib_ds
 
-    spe = steps_per_epoch(len(train_ds), cfg.batch_size, dctx.world_size)
-    if ckpt is not None:
-        old_world = int(ckpt.get("world_size", 1))
-        if steps_per_epoch(len(train_ds), cfg.batch_size, old_world) != spe:
-            raise ConfigError(f"{last_path}: the run was trained by {old_world} process(es); with {dctx.world_size} "
-                              f"an epoch of {len(train_ds)} pairs at batch_size {cfg.batch_size} has another number "
-                              f"of steps; resume it with {old_world}")
 
-    old_threads = torch.get_num_threads()
-    torch.set_num_threads(cfg.threads)
-    record = RunRecord(out, "completion_train", cfg, cfg.seed) if dctx.is_main else None
-    if record is not None:
-        record.add_input(data)
-    try:
+def _check_world_size(run: TrainingRun, n_pairs: int, batch_size: int) -> int:
+    """Steps per epoch of this run; a resume is refused when another process count changes them."""
+    spe = steps_per_epoch(n_pairs, batch_size, run.dctx.world_size)
+    if run.ckpt is not None:
+        old_world = int(run.ckpt.get("world_size", 1))
+        if steps_per_epoch(n_pairs, batch_size, old_world) != spe:
+            raise ConfigError(f"{run.last_path}: the run was trained by {old_world} process(es); with "
+                              f"{run.dctx.world_size} an epoch of {n_pairs} pairs at batch_size {batch_size} has "
+                              f"another number of steps; resume it with {old_world}")
+    return spe
+
+
+def _train_completion(cfg: CompletionTrainConfig, data: Path, out: Path, dev: torch.device, dctx: DistContext,
+                      resume: bool, stop_after: int | None, model_config: Any,
+                      progress: Progress | None) -> TrainResult:
+    from sempnbv_cli.models.completion import COMPLETION_CONFIGS
+
+    run = TrainingRun(RUN_KIND, cfg, data, out, dctx, resume, "val_cd_l1")
+    train_ds, val_ds, calib_ds = _datasets(cfg, data)
+    if not len(val_ds):
+        run.best["metric"] = "train_total"
+    mcfg = run.model_config(model_config if model_config is not None else COMPLETION_CONFIGS[cfg.model])
+    spe = _check_world_size(run, len(train_ds), cfg.batch_size)
+    with torch_threads(cfg.threads):
         model = build_model(mcfg, cfg.seed)
-        if init_from is not None and ckpt is None:
-            if record is not None:
-                record.add_input(init_from)
-            load_weights(model, extract_state_dict(torch_load(init_from), str(init_from)), str(init_from))
+        run.init_model(model)
         model.to(dev)
         opt = torch.optim.AdamW(param_groups(model, cfg.weight_decay), lr=cfg.lr)
         sched = make_scheduler(opt, cfg.schedule, spe, cfg.epochs, cfg.warmup_epochs, cfg.min_lr_ratio)
-        start_epoch, step, history = 0, 0, []
-        best = {"metric": "val_cd_l1" if len(val_ds) else "train_total", "value": None, "epoch": None}
-        if ckpt is not None:
-            load_weights(model, ckpt["model_state"], str(last_path))
-            opt.load_state_dict(ckpt["optimizer"])
-            sched.load_state_dict(ckpt["scheduler"])
-            start_epoch, step = int(ckpt["epoch"]), int(ckpt["step"])
-            history, best = list(ckpt.get("history", [])), dict(ckpt.get("best", best))
+        ckpt = run.restore(opt, sched)
+        start_epoch, step = (int(ckpt["epoch"]), int(ckpt["step"])) if ckpt is not None else (0, 0)
+        run.accept()
         net = wrap_model(model, dctx)
         end_epoch = cfg.epochs if stop_after is None else min(cfg.epochs, start_epoch + stop_after)
-        cuda_devices = [dev.index or 0] if dev.type == "cuda" else []
-        with torch.random.fork_rng(devices=cuda_devices):
+        with torch.random.fork_rng(devices=[dev.index or 0] if dev.type == "cuda" else []):
             if ckpt is not None and isinstance(ckpt.get("rng", {}).get("torch"), torch.Tensor):
                 torch.set_rng_state(ckpt["rng"]["torch"])
             for epoch in range(start_epoch, end_epoch):
@@ -286,51 +229,21 @@ def _train_completion(cfg: CompletionTrainConfig, data: Path, out: Path, dev: to
                                              net, dctx)
                 with local_batchnorm(model):            # every rank alike, on the same pairs: no collectives
                     recalibrate(model, calib_ds, dev, cfg.batch_size, derive_seed(cfg.seed, 4, epoch))
+                improved = False
                 if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == cfg.epochs:
                     if len(val_ds):
-                        if progress is not None:
-                            lo, hi = shard_bounds(len(val_ds), dctx)
-                            progress("val_start", pairs=hi - lo)
+                        run.val_start(progress, len(val_ds))
                         metrics["val_cd_l1"] = validate(model, val_ds, dev, cfg.batch_size, progress, dctx)
-                    value = metrics.get(best["metric"])
-                    improved = value is not None and math.isfinite(value) and (
-                        best["value"] is None or value < best["value"])
-                    if improved:
-                        best = {"metric": best["metric"], "value": value, "epoch": epoch + 1}
-                else:
-                    improved = False
-                history.append(metrics)
-                if dctx.is_main:
-                    payload = {
-                        "model_name": cfg.model, "model_config": plain(mcfg), "model_state": model.state_dict(),
-                        "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch + 1,
-                        "step": step, "train_config": cfg.model_dump(mode="json"),
-                        "rng": {"seed": cfg.seed, "torch": torch.get_rng_state()}, "metrics": metrics,
-                        "best": best, "history": history, "world_size": dctx.world_size,
-                        "init_from": str(init_from) if init_from is not None else (ckpt or {}).get("init_from"),
-                    }
-                    save_checkpoint(last_path, payload)
-                    if improved:
-                        save_checkpoint(best_path, payload)
-                    write_json(out / "history.json", history)
-                barrier(dctx)
+                    improved = update_best(run.best, metrics, epoch + 1, "epoch")
+                run.history.append(metrics)
+                run.save(partial(run.payload, model, opt, sched, step, metrics, epoch=epoch + 1,
+                                 rng={"seed": cfg.seed, "torch": torch.get_rng_state()}), improved)
                 if progress is not None:
                     progress("epoch_end", metrics=metrics)
-        epochs_done = history[-1]["epoch"] if history else start_epoch
-        if record is not None:
-            for p in (last_path, best_path, out / "history.json"):
-                if p.exists():
-                    record.add_output(p)
-            n_params = sum(p.numel() for p in model.parameters())
-            record.finish(model=cfg.model, model_config=plain(mcfg), parameters=n_params, device=str(dev),
-                          epochs_done=epochs_done, steps=step, best=best,
+        epochs_done = run.history[-1]["epoch"] if run.history else start_epoch
+        return run.finish(model, dev, step, epochs_done,
                           resumed_from_epoch=start_epoch if resume else None, train_pairs=len(train_ds),
-                          val_pairs=len(val_ds), world_size=dctx.world_size)
-        barrier(dctx)
-    finally:
-        torch.set_num_threads(old_threads)
-    return TrainResult(out, last_path, best_path if best_path.exists() else None, epochs_done, step,
-                       best["metric"], best["value"], best["epoch"], history)
+                          val_pairs=len(val_ds))
 
 
 def _train_epoch(model: torch.nn.Module, ds: CompletionH5Dataset, opt: torch.optim.Optimizer,

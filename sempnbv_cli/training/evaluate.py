@@ -1,6 +1,6 @@
 """`sempnbv eval-completion`: Table I of the paper (F-Score@1 cm / CD-l1 / CD-l2 per class) on a split.
 
-Per test pair (batch-1 semantics, reference/completion.md §4): the model's dense output (16,384 points) for
+Per test pair (batch-1 semantics, docs/completion.md): the model's dense output (16,384 points) for
 partial 0 upsampled to 2,048 (as in training, metres, no centring) against all GT points; F-Score@0.01 m,
 CD-l1 ×1000 and CD-l2 ×1000 (PoinTr scaling, `sempnbv_cli.geometry`). Per class: the mean over its pairs;
 "overall": the unweighted mean over classes (upstream PoinTr).
@@ -13,12 +13,15 @@ shown in the table of CD-l1's two halves), and `paper` (Table I).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from sempnbv_cli.config.completion_train import CompletionTrainConfig
 from sempnbv_cli.datasets.torch_completion import BASELINE_STREAM, N_INPUT, CompletionH5Dataset, sample_rng
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import write_json, write_text
@@ -30,6 +33,17 @@ METRICS = ("f_score", "cd_l1", "cd_l2")
 #: The two halves of CD-l1 (mm): accuracy (prediction → GT) and completeness (GT → prediction).
 DIRECTED = ("accuracy_mm", "completeness_mm")
 Progress = Callable[..., None]
+
+
+@dataclass(frozen=True)
+class EvalOutputs:
+    """Where an evaluation stage wrote its table (JSON, Markdown), manifest and figure (None if not drawn)."""
+
+    out_dir: Path
+    json: Path
+    markdown: Path
+    manifest: Path
+    figure: Path | None = None
 
 
 def pair_metrics(pred: np.ndarray, gt: np.ndarray) -> dict[str, float]:
@@ -242,3 +256,41 @@ def write_table(result: dict, out_dir: str | Path) -> tuple[Path, Path]:
     """Write `table1.json` and `table1.md` into out_dir; returns their paths."""
     out = Path(out_dir)
     return write_json(out / "table1.json", result), write_text(out / "table1.md", table_markdown(result))
+
+
+def run_eval_completion(cfg: CompletionTrainConfig, data: str | Path, out: str | Path | None,
+                        combined: str | Path | None = None, individual: dict[str, str | Path] | None = None,
+                        split: str = "test", max_pairs: int | None = None, baseline: bool = True,
+                        figure: bool = True, progress: Progress | None = None) -> EvalOutputs:
+    """The eval-completion stage: Table I (`evaluate_completion` on `cfg.device` with `cfg.threads`, `cfg.seed`)
+    written to `out` (default: eval/ beside the first checkpoint) as table1.json / table1.md, with
+    predictions.png (`figure`, combined model only) and the run record. Nothing is written before the
+    evaluation has succeeded: a refused or failed run leaves the folder as it was."""
+    from sempnbv_cli.io.manifest import RunRecord
+
+    first = combined if combined is not None else next(iter((individual or {}).values()), None)
+    if first is None:
+        raise InputError("give --ckpt (a combined model) and/or --individual CLASS=PATH")
+    out_dir = Path(out) if out is not None else Path(first).parent / "eval"
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    result = evaluate_completion(data, combined, individual, split=split, device=cfg.device, threads=cfg.threads,
+                                 seed=cfg.seed, baseline=baseline, max_pairs=max_pairs, progress=progress)
+    record = RunRecord(out_dir, "completion_eval", {"completion_train": cfg}, cfg.seed)
+    record.started = started
+    for p in [data, *([combined] if combined is not None else []), *(individual or {}).values()]:
+        record.add_input(p)
+    js, md = write_table(result, out_dir)
+    record.add_output(js)
+    record.add_output(md)
+    png = None
+    if figure and combined is not None:
+        from sempnbv_cli.models.completion.inference import Completer
+        from sempnbv_cli.training.figures import prediction_figure
+
+        png = prediction_figure(Completer.from_checkpoint(combined, cfg.device, cfg.threads), data,
+                                out_dir / "predictions.png", split)
+        if png is not None:
+            record.add_output(png)
+    manifest = record.finish(split=split, max_pairs=max_pairs, baseline=baseline,
+                             rows={k: v.get("overall") for k, v in result["rows"].items()})
+    return EvalOutputs(out_dir, js, md, manifest, png)

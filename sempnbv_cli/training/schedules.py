@@ -1,4 +1,4 @@
-"""Learning-rate and BatchNorm-momentum schedules (reference/completion.md §5, §8), and AdamW parameter groups."""
+"""Learning-rate and BatchNorm-momentum schedules (docs/completion.md), and AdamW parameter groups."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`sempnbv train-stereo`: IGEV-family training on stereo.h5 (reference/stereo.md §1.3).
+"""`sempnbv train-stereo`: IGEV-family training on stereo.h5 (docs/stereo.md).
 
 Loss (upstream `sequence_loss`): SmoothL1 of the convex-upsampled initial disparity d0 plus
 Σ_i γ_adj^(N−1−i) · L1(d_i) over the N iterates, γ_adj = γ^(15/(N−1)), each a mean over the valid pixels
@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -38,54 +38,29 @@ from torch.utils.data import DataLoader, Sampler
 from sempnbv_cli.config.stereo import StereoTrainConfig
 from sempnbv_cli.datasets.torch_stereo import StereoAugment, StereoH5Dataset, holdout_rows
 from sempnbv_cli.errors import ConfigError, InputError
-from sempnbv_cli.io.atomic import write_json
 from sempnbv_cli.io.hdf5 import STEREO, decode, open_dataset, split_length
-from sempnbv_cli.io.manifest import RunRecord
-from sempnbv_cli.models.stereo.checkpoint import (
-    extract_state_dict,
-    load_checkpoint,
-    load_weights,
-    model_config_from_plain,
-    save_checkpoint,
-)
+from sempnbv_cli.models.stereo.checkpoint import KIND as CHECKPOINT
 from sempnbv_cli.models.stereo.config import STEREO_CONFIGS, IGEVConfig
 from sempnbv_cli.models.stereo.igev import IGEVStereo, StereoOutput, build_stereo_model, normalize
 from sempnbv_cli.models.stereo.inference import StereoPredictor
-from sempnbv_cli.models.weights import plain, torch_load
 from sempnbv_cli.training.common import derive_seed
 from sempnbv_cli.training.distributed import (
     DistContext,
     all_gather_objects,
     all_reduce_sum,
-    barrier,
-    launch_env,
-    local_batch_size,
-    process_group,
     shard,
     shard_bounds,
     wrap_model,
 )
+from sempnbv_cli.training.run import Progress, RunKind, TrainingRun, TrainResult, launch, update_best
+from sempnbv_cli.workers import torch_threads
 
 SECTION = "stereo_train"
-#: Config fields a resumed run may change; any other difference is refused.
-RESUME_MAY_CHANGE = ("val_every", "save_every", "threads", "workers")
-#: Progress callback: progress(event, **info); events start(steps, done), step(step, loss, epe_px, lr),
-#: val_start(pairs), val_step(), val_end(metrics).
-Progress = Callable[..., None]
-
-
-@dataclass
-class StereoTrainResult:
-    """Where a training run left its outputs, and its summary."""
-
-    out_dir: Path
-    last: Path
-    best: Path | None
-    steps: int
-    best_metric: str
-    best_value: float | None
-    best_step: int | None
-    history: list[dict] = field(default_factory=list)
+#: Config fields a resumed run may change besides the run-level ones; any other difference is refused.
+RESUME_MAY_CHANGE = ("val_every", "save_every")
+RUN_KIND = RunKind(SECTION, CHECKPOINT, RESUME_MAY_CHANGE, "step")
+#: Progress events: start(steps, done), step(step, loss, epe_px, lr), val_start(pairs), val_step(), val_end(metrics).
+__all__ = ["Progress", "StepBatches", "TrainResult", "loss_weights", "sequence_loss", "train_stereo"]
 
 
 def loss_weights(n: int, gamma: float = 0.9) -> list[float]:
@@ -187,16 +162,8 @@ def validate(model: IGEVStereo, ds: StereoH5Dataset, device: torch.device, iters
     return {f"val_{k}": v for k, v in m.items()}
 
 
-def _check_resume(ckpt: dict, cfg: StereoTrainConfig, path: Path) -> None:
-    old = ckpt.get("train_config") or {}
-    new = cfg.model_dump(mode="json")
-    diff = [f"{k} ({old.get(k)!r} → {v!r})" for k, v in new.items() if k not in RESUME_MAY_CHANGE and old.get(k) != v]
-    if diff:
-        raise ConfigError(f"{path}: --resume with a config that differs from the run's in {', '.join(diff)}; "
-                          f"only {', '.join(RESUME_MAY_CHANGE)} may change (or use another --out)")
-
-
 def augment_of(cfg: StereoTrainConfig) -> StereoAugment:
+    """The augmentation of the config's photometric and rectification fields."""
     return StereoAugment(brightness=cfg.brightness, contrast=cfg.contrast, saturation=tuple(cfg.saturation),
                          gamma=tuple(cfg.gamma), asymmetric_prob=cfg.asymmetric_prob, y_jitter_px=cfg.y_jitter_px)
 
@@ -207,164 +174,140 @@ def _set_train_mode(model: IGEVStereo, freeze_bn: bool) -> None:
         model.freeze_bn()
 
 
-def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, device: str = "cpu",
-                 resume: bool = False, init_from: str | Path | None = None, stop_after: int | None = None,
-                 model_config: IGEVConfig | None = None, progress: Progress | None = None) -> StereoTrainResult:
-    """Train the stereo model of `cfg.model` on the train split of `data` (stereo.h5) into `out`.
+def train_stereo(cfg: StereoTrainConfig, data: str | Path, out: str | Path, resume: bool = False,
+                 stop_after: int | None = None, model_config: IGEVConfig | None = None,
+                 progress: Progress | None = None) -> TrainResult:
+    """The train-stereo stage: train the network of `cfg.model` on the train split of `data` (stereo.h5) into
+    `out` (on `cfg.device`, from `cfg.init_from`'s weights if given: fine-tuning, e.g. generic → plants).
 
-    `resume`: continue from `out/last.pt` (same config except RESUME_MAY_CHANGE). `init_from`: initial weights
-    from another stereo checkpoint (fine-tuning, e.g. generic → plants; ignored when resuming). `stop_after`:
-    end after this many steps in this call (continue later with resume). `model_config`: an IGEVConfig instead
-    of STEREO_CONFIGS[cfg.model] (tests). Writes last.pt, best.pt, history.json, resolved_config.yaml and
-    manifest.json.
+    `resume`: continue from `out/last.pt` (the same config but for RESUME_MAY_CHANGE and the run-level fields,
+    and the same model config). `stop_after`: end after this many steps in this call (continue later with
+    resume). `model_config`: an IGEVConfig instead of STEREO_CONFIGS[cfg.model] (tests). Writes last.pt,
+    best.pt, history.json, resolved_config.yaml and manifest.json.
 
     Under torchrun (WORLD_SIZE/RANK/LOCAL_RANK set) every process calls this with the same arguments; see the
     module docstring; `device` cuda then means cuda:LOCAL_RANK. Every rank returns the same result."""
-    local_batch_size(cfg.batch_size, launch_env())     # a config error on every rank, before any collective
-    with process_group(device) as (dist_ctx, dev):
-        return _train_stereo(cfg, Path(data), Path(out), dev, dist_ctx, resume, init_from, stop_after,
-                             model_config, progress if dist_ctx.is_main else None)
+    return launch(cfg, lambda dctx, dev, prog: _train_stereo(cfg, Path(data), Path(out), dev, dctx, resume,
+                                                            stop_after, model_config, prog), progress)
+
+
+@dataclass
+class _Loop:
+    """What the step loop works on."""
+
+    run: TrainingRun
+    model: IGEVStereo
+    net: torch.nn.Module
+    opt: torch.optim.Optimizer
+    sched: torch.optim.lr_scheduler.LRScheduler
+    dev: torch.device
+    train_iters: int
+    valid_iters: int
+    running: dict
+
+    def payload(self, metrics: dict) -> dict:
+        return self.run.payload(self.model, self.opt, self.sched, self.step, metrics, running=dict(self.running))
+
+    step: int = 0
 
 
 def _train_stereo(cfg: StereoTrainConfig, data: Path, out: Path, dev: torch.device, dctx: DistContext,
-                  resume: bool, init_from: str | Path | None, stop_after: int | None,
-                  model_config: IGEVConfig | None, progress: Progress | None) -> StereoTrainResult:
-    last_path, best_path = out / "last.pt", out / "best.pt"
-    if not resume and last_path.exists():
-        raise InputError(f"{out}: already holds a training run (last.pt); pass --resume to continue it or "
-                         "choose another --out")
-    if resume and not last_path.exists():
-        raise InputError(f"{last_path}: checkpoint not found, nothing to resume (drop --resume to start)")
+                  resume: bool, stop_after: int | None, model_config: IGEVConfig | None,
+                  progress: Progress | None) -> TrainResult:
+    run = TrainingRun(RUN_KIND, cfg, data, out, dctx, resume, "val_epe_px")
     train_rows, val_split, val_rows = split_rows(data, cfg)
-    ckpt = load_checkpoint(last_path) if resume else None
-    if ckpt is not None:
-        _check_resume(ckpt, cfg, last_path)
-        mcfg = model_config_from_plain(ckpt["model_config"], str(last_path))
-    else:
-        mcfg = model_config if model_config is not None else STEREO_CONFIGS[cfg.model]
+    mcfg = run.model_config(model_config if model_config is not None else STEREO_CONFIGS[cfg.model])
     train_ds = StereoH5Dataset(data, "train", train_rows, train=True, crop_hw=tuple(cfg.crop_hw),
                                augment=augment_of(cfg), seed=cfg.seed)
     val_ds = StereoH5Dataset(data, val_split, val_rows) if val_rows else None
-    train_iters = cfg.train_iters or mcfg.train_iters
-    valid_iters = cfg.valid_iters or mcfg.valid_iters
-
-    old_threads = torch.get_num_threads()
-    torch.set_num_threads(cfg.threads)
-    record = RunRecord(out, SECTION, cfg, cfg.seed) if dctx.is_main else None
-    if record is not None:
-        record.add_input(data)
-    try:
+    if val_ds is None:
+        run.best["metric"] = "train_epe_px"
+    with torch_threads(cfg.threads):
         model = build_model(mcfg, cfg.seed)
-        if init_from is not None and ckpt is None:
-            if record is not None:
-                record.add_input(init_from)
-            load_weights(model, extract_state_dict(torch_load(init_from), str(init_from)), str(init_from))
+        run.init_model(model)
         model.to(dev)
         opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, eps=1e-8)
         sched = torch.optim.lr_scheduler.OneCycleLR(
             opt, cfg.lr, total_steps=cfg.steps + cfg.schedule_extra_steps, pct_start=cfg.pct_start,
             cycle_momentum=False, anneal_strategy="linear")
-        step, history = 0, []
-        best = {"metric": "val_epe_px" if val_ds is not None else "train_epe_px", "value": None, "step": None}
-        running = {"loss": 0.0, "epe_px": 0.0, "n": 0, "seconds": 0.0}
-        if ckpt is not None:
-            load_weights(model, ckpt["model_state"], str(last_path))
-            opt.load_state_dict(ckpt["optimizer"])
-            sched.load_state_dict(ckpt["scheduler"])
-            step = int(ckpt["step"])
-            history, best = list(ckpt.get("history", [])), dict(ckpt.get("best", best))
-            running = dict(ckpt.get("running", running))
-        net = wrap_model(model, dctx)
-        start = step
+        ckpt = run.restore(opt, sched)
+        loop = _Loop(run, model, wrap_model(model, dctx), opt, sched, dev, cfg.train_iters or mcfg.train_iters,
+                     cfg.valid_iters or mcfg.valid_iters, dict((ckpt or {}).get("running", _NO_RUNNING)),
+                     int(ckpt["step"]) if ckpt is not None else 0)
+        run.accept()
+        start = loop.step
         end = cfg.steps if stop_after is None else min(cfg.steps, start + stop_after)
         loader = DataLoader(train_ds, num_workers=cfg.workers,
                             batch_sampler=StepBatches(len(train_ds), cfg.batch_size, cfg.seed, start, end, dctx))
         if progress is not None:
             progress("start", steps=cfg.steps, done=start)
-
-        def payload(metrics: dict) -> dict:
-            return {"model_name": cfg.model, "model_config": plain(mcfg), "model_state": model.state_dict(),
-                    "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "step": step,
-                    "train_config": cfg.model_dump(mode="json"), "metrics": metrics, "best": best,
-                    "history": history, "running": running, "world_size": dctx.world_size,
-                    "init_from": str(init_from) if init_from is not None else (ckpt or {}).get("init_from")}
-
         _set_train_mode(model, cfg.freeze_bn)
         for batch in loader:
-            t0 = time.perf_counter()
-            left = normalize(batch["left"].to(dev))
-            right = normalize(batch["right"].to(dev))
-            gt, valid = batch["disparity"].to(dev), batch["valid"].to(dev)
-            res = net(left, right, iters=train_iters)
-            loss, info = sequence_loss(res, gt, valid, float(mcfg.max_disp), cfg.loss_gamma)
-            value = float(loss.detach())
-            if dctx.active:
-                # loss and EPE are means over the slice's valid pixels: weighted by the slice's share of the
-                # global batch's valid pixels, the DDP gradient average and these sums are the global means
-                n_local = info["n_px"]
-                n_px, loss_sum, epe_sum = all_reduce_sum(
-                    [n_local, value * n_local, info["epe_px"] * n_local], dctx).tolist()
-                n_px = max(n_px, 1.0)
-                value, info = loss_sum / n_px, {"epe_px": epe_sum / n_px, "n_px": int(n_px)}
-                loss = loss * (n_local * dctx.world_size / n_px)
-            if not math.isfinite(value):
-                raise ConfigError(f"training diverged at step {step + 1}: loss {value} (lower lr?)")
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            if cfg.clip_grad_norm > 0:
-                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.clip_grad_norm)
-            lr = opt.param_groups[0]["lr"]
-            opt.step()
-            sched.step()
-            step += 1
-            running = {"loss": running["loss"] + value, "epe_px": running["epe_px"] + info["epe_px"],
-                       "n": running["n"] + 1, "seconds": running["seconds"] + time.perf_counter() - t0}
-            if progress is not None:
-                progress("step", step=step, loss=value, epe_px=info["epe_px"], lr=lr)
-            if step % cfg.val_every == 0 or step == cfg.steps:
-                n = max(running["n"], 1)
-                metrics = {"step": step, "lr": lr, "train_loss": running["loss"] / n,
-                           "train_epe_px": running["epe_px"] / n, "s_per_step": running["seconds"] / n,
-                           "world_size": dctx.world_size}
-                if val_ds is not None:
-                    if progress is not None:
-                        lo, hi = shard_bounds(len(val_ds), dctx)
-                        progress("val_start", pairs=hi - lo)
-                    metrics.update(validate(model, val_ds, dev, valid_iters, progress, dctx))
-                    _set_train_mode(model, cfg.freeze_bn)
-                value = metrics.get(best["metric"])
-                improved = value is not None and math.isfinite(value) and (
-                    best["value"] is None or value < best["value"])
-                if improved:
-                    best = {"metric": best["metric"], "value": value, "step": step}
-                history.append(metrics)
-                running = {"loss": 0.0, "epe_px": 0.0, "n": 0, "seconds": 0.0}
-                if dctx.is_main:
-                    save_checkpoint(last_path, payload(metrics))
-                    if improved:
-                        save_checkpoint(best_path, payload(metrics))
-                    write_json(out / "history.json", history)
-                barrier(dctx)
-                if progress is not None:
-                    progress("val_end", metrics=metrics)
-            elif step % cfg.save_every == 0 or step == end:
-                if dctx.is_main:
-                    save_checkpoint(last_path, payload(history[-1] if history else {}))
-                barrier(dctx)
-        if start == end and dctx.is_main and not last_path.exists():
-            save_checkpoint(last_path, payload({}))
-        if record is not None:
-            for p in (last_path, best_path, out / "history.json"):
-                if p.exists():
-                    record.add_output(p)
-            n_params = sum(p.numel() for p in model.parameters())
-            record.finish(model=cfg.model, model_config=plain(mcfg), parameters=n_params, device=str(dev),
-                          steps=step, best=best, resumed_from_step=start if resume else None,
+            _train_step(loop, cfg, batch, float(mcfg.max_disp), progress)
+            if loop.step % cfg.val_every == 0 or loop.step == cfg.steps:
+                _validation(loop, cfg, val_ds, progress)
+            elif loop.step % cfg.save_every == 0 or loop.step == end:
+                run.save(lambda: loop.payload(run.history[-1] if run.history else {}), history=False)
+        if start == end and dctx.is_main and not run.last_path.exists():
+            run.save(lambda: loop.payload({}), history=False)
+        return run.finish(model, dev, loop.step, resumed_from_step=start if resume else None,
                           train_pairs=len(train_ds), val_pairs=len(val_ds) if val_ds is not None else 0,
-                          val_split=val_split, train_iters=train_iters, valid_iters=valid_iters,
-                          world_size=dctx.world_size)
-        barrier(dctx)
-    finally:
-        torch.set_num_threads(old_threads)
-    return StereoTrainResult(out, last_path, best_path if best_path.exists() else None, step, best["metric"],
-                             best["value"], best["step"], history)
+                          val_split=val_split, train_iters=loop.train_iters, valid_iters=loop.valid_iters)
+
+
+#: The running means since the last validation, at their start.
+_NO_RUNNING = {"loss": 0.0, "epe_px": 0.0, "n": 0, "seconds": 0.0}
+
+
+def _train_step(loop: _Loop, cfg: StereoTrainConfig, batch: dict, max_disp: float,
+                progress: Progress | None) -> None:
+    """One optimiser step on `batch` (this rank's slice of the global batch); updates the running means."""
+    dctx, dev = loop.run.dctx, loop.dev
+    t0 = time.perf_counter()
+    left, right = normalize(batch["left"].to(dev)), normalize(batch["right"].to(dev))
+    gt, valid = batch["disparity"].to(dev), batch["valid"].to(dev)
+    res = loop.net(left, right, iters=loop.train_iters)
+    loss, info = sequence_loss(res, gt, valid, max_disp, cfg.loss_gamma)
+    value = float(loss.detach())
+    if dctx.active:
+        # loss and EPE are means over the slice's valid pixels: weighted by the slice's share of the global
+        # batch's valid pixels, the DDP gradient average and these sums are the global means
+        n_local = info["n_px"]
+        n_px, loss_sum, epe_sum = all_reduce_sum([n_local, value * n_local, info["epe_px"] * n_local], dctx).tolist()
+        n_px = max(n_px, 1.0)
+        value, info = loss_sum / n_px, {"epe_px": epe_sum / n_px, "n_px": int(n_px)}
+        loss = loss * (n_local * dctx.world_size / n_px)
+    if not math.isfinite(value):
+        raise ConfigError(f"training diverged at step {loop.step + 1}: loss {value} (lower lr?)")
+    loop.opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if cfg.clip_grad_norm > 0:
+        torch.nn.utils.clip_grad_norm_(loop.model.parameters(), cfg.clip_grad_norm)
+    lr = loop.opt.param_groups[0]["lr"]
+    loop.opt.step()
+    loop.sched.step()
+    loop.step += 1
+    r = loop.running
+    loop.running = {"loss": r["loss"] + value, "epe_px": r["epe_px"] + info["epe_px"], "n": r["n"] + 1,
+                    "seconds": r["seconds"] + time.perf_counter() - t0, "lr": lr}
+    if progress is not None:
+        progress("step", step=loop.step, loss=value, epe_px=info["epe_px"], lr=lr)
+
+
+def _validation(loop: _Loop, cfg: StereoTrainConfig, val_ds: StereoH5Dataset | None,
+                progress: Progress | None) -> None:
+    """Metrics since the last validation (+ val EPE / Bad-x), best tracking, last.pt / best.pt / history."""
+    run, r = loop.run, loop.running
+    n = max(r["n"], 1)
+    metrics = {"step": loop.step, "lr": r.get("lr", loop.opt.param_groups[0]["lr"]), "train_loss": r["loss"] / n,
+               "train_epe_px": r["epe_px"] / n, "s_per_step": r["seconds"] / n, "world_size": run.dctx.world_size}
+    if val_ds is not None:
+        run.val_start(progress, len(val_ds))
+        metrics.update(validate(loop.model, val_ds, loop.dev, loop.valid_iters, progress, run.dctx))
+        _set_train_mode(loop.model, cfg.freeze_bn)
+    improved = update_best(run.best, metrics, loop.step, "step")
+    run.history.append(metrics)
+    loop.running = dict(_NO_RUNNING)
+    run.save(lambda: loop.payload(metrics), improved)
+    if progress is not None:
+        progress("val_end", metrics=metrics)

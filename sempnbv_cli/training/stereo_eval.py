@@ -12,13 +12,16 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from sempnbv_cli.config.stereo import StereoTrainConfig
 from sempnbv_cli.datasets.torch_stereo import StereoH5Dataset
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.atomic import write_json, write_text
 from sempnbv_cli.paper_values import PAPER_TABLE_II
+from sempnbv_cli.training.evaluate import EvalOutputs
 
 #: Columns of Table II: metric keys of `stereo_metrics` and their headings.
 COLUMNS = (("bad_0.5", "Bad 0.5 (%)"), ("bad_2.0", "Bad 2.0 (%)"), ("bad_4.0", "Bad 4.0 (%)"),
@@ -142,3 +145,29 @@ def write_table(result: dict, out_dir: str | Path) -> tuple[Path, Path]:
     """Write `table2.json` and `table2.md` into out_dir (atomically); returns their paths."""
     out = Path(out_dir)
     return write_json(out / "table2.json", result), write_text(out / "table2.md", table_markdown(result))
+
+
+def run_eval_stereo(cfg: StereoTrainConfig, sgbm_cfg: Any, data: str | Path, out: str | Path,
+                    checkpoints: dict[str, str | Path] | None = None, sgbm: bool = True, split: str = "test",
+                    max_pairs: int | None = None, iters: int | None = None,
+                    progress: Progress | None = None) -> EvalOutputs:
+    """The eval-stereo stage: Table II (`evaluate_stereo` on `cfg.device` with `cfg.threads`; GRU iterations
+    `iters`, else cfg.valid_iters, else the model's) written to `out` as table2.json / table2.md with the run
+    record. Nothing is written before the evaluation has succeeded."""
+    from sempnbv_cli.io.manifest import RunRecord
+
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    checkpoints = dict(checkpoints or {})
+    result = evaluate_stereo(data, checkpoints, sgbm=sgbm, sgbm_config=sgbm_cfg, split=split, max_pairs=max_pairs,
+                             device=cfg.device, threads=cfg.threads, iters=iters or cfg.valid_iters,
+                             progress=progress)
+    record = RunRecord(out, "stereo_eval", {"stereo_train": cfg, "sgbm": sgbm_cfg}, cfg.seed)
+    record.started = started
+    for p in [data, *checkpoints.values()]:
+        record.add_input(p)
+    js, md = write_table(result, out)
+    record.add_output(js)
+    record.add_output(md)
+    manifest = record.finish(split=split, max_pairs=max_pairs, iters=iters, pairs=result["pairs"],
+                             rows={k: {s: v[s] for s in PIXEL_SETS} for k, v in result["rows"].items()})
+    return EvalOutputs(Path(out), js, md, manifest)

@@ -19,9 +19,10 @@ from sempnbv_cli.models.completion.checkpoint import (
     load_checkpoint,
     load_weights,
     model_config_from_plain,
-    torch_load,
 )
-from sempnbv_cli.training.completion import build_model, derive_seed, train_completion
+from sempnbv_cli.models.weights import torch_load
+from sempnbv_cli.training.common import derive_seed
+from sempnbv_cli.training.completion import build_model, train_completion
 from sempnbv_cli.training.schedules import lr_factor, param_groups
 
 torch.set_num_threads(1)
@@ -113,7 +114,7 @@ def test_wrong_schema_empty_classes_and_device(data, tmp_path):
     with pytest.raises(InputError, match="no pairs of class"):
         train_completion(CompletionTrainConfig(epochs=1, classes=("flower",), **FAST), only, tmp_path / "b")
     with pytest.raises(InputError, match="device"):
-        train_completion(CompletionTrainConfig(epochs=1, **FAST), only, tmp_path / "c", device="tpu")
+        train_completion(CompletionTrainConfig(epochs=1, device="tpu", **FAST), only, tmp_path / "c")
 
 
 def test_checkpoint_errors_missing_corrupt_unsafe_and_wrong_content(one_epoch, tmp_path):
@@ -122,7 +123,7 @@ def test_checkpoint_errors_missing_corrupt_unsafe_and_wrong_content(one_epoch, t
         load_checkpoint(tmp_path / "nope.pt")
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"this is not a checkpoint" * 10)
-    with pytest.raises(InputError, match="not a readable checkpoint"):
+    with pytest.raises(InputError, match="junk.pt: not a PyTorch checkpoint"):
         load_checkpoint(junk)
     trunc = tmp_path / "trunc.pt"
     trunc.write_bytes((out / "last.pt").read_bytes()[:5000])
@@ -181,8 +182,10 @@ def test_official_layout_loads_with_module_prefix_and_reports_mismatches(one_epo
         load_weights(other, bad, "official.pth")
     torch.save({"base_model": bad}, tmp_path / "bad.pth")
     with pytest.raises(InputError, match="do not fit"):
-        train_completion(CompletionTrainConfig(epochs=1, **FAST), data, tmp_path / "init_bad",
-                         init_from=tmp_path / "bad.pth")
+        train_completion(CompletionTrainConfig(epochs=1, init_from=str(tmp_path / "bad.pth"), **FAST), data,
+                         tmp_path / "init_bad")
+    # a refused init-from leaves nothing behind: no resolved_config.yaml of a run that never started
+    assert not (tmp_path / "init_bad").exists() or not any((tmp_path / "init_bad").iterdir())
 
 
 def test_schedules_and_weight_decay_groups():

@@ -75,7 +75,7 @@ def test_resume_gives_the_same_parameters_as_an_uninterrupted_run(data, tmp_path
     straight = train_stereo(cfg, data, tmp_path / "straight", model_config=micro_config())
     part = train_stereo(cfg, data, tmp_path / "resumed", stop_after=3, model_config=micro_config())
     assert part.steps == 3 and load_checkpoint(part.last)["step"] == 3
-    resumed = train_stereo(cfg, data, tmp_path / "resumed", resume=True)
+    resumed = train_stereo(cfg, data, tmp_path / "resumed", resume=True, model_config=micro_config())
     assert resumed.steps == straight.steps == 4
     a, b = load_checkpoint(straight.last), load_checkpoint(resumed.last)
     for k, v in a["model_state"].items():
@@ -96,21 +96,24 @@ def test_rerun_and_resume_errors(one_run, data, tmp_path):
         train_stereo(StereoTrainConfig(**(FAST | {"lr": 1e-3})), data, out, resume=True)
     with pytest.raises(InputError, match="nothing to resume"):
         train_stereo(StereoTrainConfig(**FAST), data, tmp_path / "new", resume=True)
-    done = train_stereo(StereoTrainConfig(**FAST), data, out, resume=True)
+    # the run is of the micro model: resuming it as this version's `tiny` would quietly finish another model
+    with pytest.raises(ConfigError, match="model differs from this version's in"):
+        train_stereo(StereoTrainConfig(**FAST), data, out, resume=True)
+    done = train_stereo(StereoTrainConfig(**FAST), data, out, resume=True, model_config=micro_config())
     assert done.steps == 4                                              # finished: nothing more to do
     with pytest.raises(InputError, match="does not fit"):
         train_stereo(StereoTrainConfig(**(FAST | {"crop_hw": (96, 96)})), data, tmp_path / "big",
                      model_config=micro_config())
     with pytest.raises(InputError, match="device"):
-        train_stereo(StereoTrainConfig(**FAST), data, tmp_path / "dev", device="tpu")
+        train_stereo(StereoTrainConfig(**FAST, device="tpu"), data, tmp_path / "dev")
     with pytest.raises(ValueError, match="multiples of 32"):
         StereoTrainConfig(crop_hw=(100, 96))
 
 
 def test_init_from_starts_from_the_given_weights_and_refuses_another_layout(one_run, data, tmp_path):
     out, _ = one_run
-    res = train_stereo(StereoTrainConfig(**FAST), data, tmp_path / "ft", init_from=out / "best.pt", stop_after=0,
-                       model_config=micro_config())
+    res = train_stereo(StereoTrainConfig(**FAST, init_from=str(out / "best.pt")), data, tmp_path / "ft",
+                       stop_after=0, model_config=micro_config())
     src, dst = load_checkpoint(out / "best.pt"), load_checkpoint(res.last)
     assert dst["step"] == 0 and dst["init_from"] == str(out / "best.pt")
     for k, v in src["model_state"].items():
@@ -120,7 +123,9 @@ def test_init_from_starts_from_the_given_weights_and_refuses_another_layout(one_
     prefixed = {f"module.{k}": v for k, v in src["model_state"].items()}
     assert set(extract_state_dict(prefixed)) == set(src["model_state"])
     with pytest.raises(InputError, match="do not fit"):
-        train_stereo(StereoTrainConfig(**FAST), data, tmp_path / "bad", init_from=out / "best.pt", stop_after=0)
+        train_stereo(StereoTrainConfig(**FAST, init_from=str(out / "best.pt")), data, tmp_path / "bad", stop_after=0)
+    # a refused init-from leaves nothing behind: no resolved_config.yaml of a run that never started
+    assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())
 
 
 class _Opaque:
@@ -133,7 +138,7 @@ def test_checkpoint_errors_missing_corrupt_unsafe_and_wrong_content(one_run, tmp
         load_checkpoint(tmp_path / "nope.pt")
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"this is not a checkpoint" * 10)
-    with pytest.raises(InputError, match="not a readable checkpoint"):
+    with pytest.raises(InputError, match="junk.pt: not a PyTorch checkpoint"):
         load_checkpoint(junk)
     trunc = tmp_path / "trunc.pt"
     trunc.write_bytes((out / "last.pt").read_bytes()[:4000])

@@ -1,4 +1,5 @@
-"""Typed config of the completion-training stage (`completion_train` section; reference/completion.md §5, §8)."""
+"""Typed config of the completion-training stage (`completion_train` section; docs/completion.md), also read by
+eval-completion for its threads, seed and device."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ PairClass = Literal["whole", "stem", "leaf", "flower"]
 class CompletionTrainConfig(BaseModel):
     """AdaPoinTr training and evaluation: model size, optimisation, schedule, validation, threads, data.
 
-    Defaults suit a short CPU run of the `tiny` model (§8: cosine with warm-up, a higher LR than the paper's);
+    Defaults suit a short CPU run of the `tiny` model (cosine with warm-up, a higher LR than the paper's);
     the paper's PCN settings are `model: paper, epochs: 600, batch_size: 16, lr: 1e-4, schedule: pointr`."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -30,12 +31,15 @@ class CompletionTrainConfig(BaseModel):
     clip_grad_norm: float = Field(10.0, ge=0, description="gradient-norm clip; 0 disables clipping")
     val_every: int = Field(1, ge=1, description="validate (val CD-l1 of the dense output) every k epochs and last")
     val_max_pairs: int | None = Field(None, ge=1, description="validate on k val pairs, evenly spread (speed)")
-    threads: int = Field(1, ge=1, le=256, description="torch CPU threads (1 is fastest on shared cores, §8)")
+    threads: int = Field(1, ge=1, le=256, description="torch CPU threads (1 is fastest on shared cores)")
     workers: int = Field(0, ge=0, le=64, description="DataLoader worker processes (0: load in the main process)")
     seed: int = Field(0, ge=0, description="seed of model init, data order, partial choice, mirroring, jitter")
+    device: str = Field("cpu", description="torch device: cpu or cuda[:k] (under torchrun cuda means cuda:LOCAL_RANK)")
+    init_from: str | None = Field(None, description="initial weights: a sempnbv completion checkpoint or an official "
+                                  "AdaPoinTr .pth ({'base_model': ...}); not read when resuming. null: random init")
     chamfer_subsample: int | None = Field(
         None, ge=256, description="training Chamfer on this many random points of GT and dense prediction "
-        "(speed, §8); evaluation always uses all points. null: all points")
+        "(speed); evaluation always uses all points. null: all points")
     mirror: bool = Field(True, description="random mirroring augmentation of partial and GT together")
     classes: tuple[PairClass, ...] = Field(("whole", "stem", "leaf", "flower"),
                                            description="pair classes to train/evaluate on (one: an individual model)")

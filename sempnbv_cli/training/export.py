@@ -1,0 +1,22 @@
+"""The export-completion / export-stereo stages: an inference-only copy of a training checkpoint (no optimiser,
+scheduler, RNG state or history), with its run record `<file name>.manifest.json` beside it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sempnbv_cli.models.checkpoint import CheckpointKind
+
+
+def export_checkpoint(kind: CheckpointKind, src: str | Path, dst: str | Path) -> Path:
+    """Write the inference subset of the `kind` training checkpoint `src` to `dst` (the file to ship); the
+    manifest names `src` with its hash. Returns `dst`."""
+    from sempnbv_cli.io.manifest import RunRecord
+
+    dst = Path(dst)
+    record = RunRecord(dst.parent, f"{kind.kind}_export", None, None, name=dst.name)
+    record.add_input(src)
+    path = kind.export_weights(src, dst)
+    record.add_output(path)
+    record.finish()
+    return path
