@@ -24,6 +24,30 @@ CLASSES = ("whole", "leaf", "stem", "flower")
 
 DeviceOpt = Annotated[str | None, typer.Option(help="Torch device: cpu or cuda (config: device, default cpu).")]
 ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (config: threads, default 1).")]
+# options both training commands share
+OutHelp = "Run folder: best.pt, last.pt, history.json, resolved_config.yaml, manifest.json."
+LrOpt = Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")]
+SeedOpt = Annotated[int | None, typer.Option(help="Seed (config: seed).")]
+ResumeOpt = Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")]
+
+
+def validation_events(bar, tasks: dict[str, int], event: str, info: dict) -> bool:
+    """Show the validation progress events both training stages send (val_start, val_step); False for others."""
+    if event == "val_start":
+        tasks["val"] = bar.add_task("  validation", total=info["pairs"])
+    elif event == "val_step":
+        bar.advance(tasks["val"])
+    else:
+        return False
+    return True
+
+
+def print_train_result(res, position: str) -> None:
+    """Where a training run left best.pt, last.pt (at `position`), history and manifest."""
+    if res.best is not None and res.best_value is not None:
+        out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at {res.unit} {res.best_at})")
+    out_console.print(f"last: {res.last} ({position})")
+    out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
 
 
 def _train_hook(bar):
@@ -32,15 +56,13 @@ def _train_hook(bar):
     state: dict = {}
 
     def hook(event: str, **info) -> None:
+        if validation_events(bar, tasks, event, info):
+            return
         if event == "epoch_start":
             state["label"] = f"epoch {info['epoch']}/{info['epochs']}"
             tasks["train"] = bar.add_task(state["label"], total=info["steps"])
         elif event == "step":
             bar.update(tasks["train"], advance=1, description=f"{state['label']} loss {info['loss']:.3f}")
-        elif event == "val_start":
-            tasks["val"] = bar.add_task("  validation", total=info["pairs"])
-        elif event == "val_step":
-            bar.advance(tasks["val"])
         elif event == "epoch_end":
             for k in ("train", "val"):
                 if k in tasks:
@@ -57,19 +79,18 @@ def train_completion(
     data: Annotated[Path, typer.Option(help="completion.h5 from gen-dataset.")],
     model: Annotated[str | None, typer.Option(help="Model config: tiny (CPU, ≈1.8 M parameters) or paper "
                                                    "(AdaPoinTr PCN, 32.5 M) (config: model).")] = None,
-    out: Annotated[Path, typer.Option(help="Run folder: best.pt, last.pt, history.json, manifest.")] = Path(
-        "runs/completion"),
+    out: Annotated[Path, typer.Option(help=OutHelp)] = Path("runs/completion"),
     config: ConfigOpt = None,
     set_: SetOpt = None,
     epochs: Annotated[int | None, typer.Option(help="Epochs in total (config: epochs).")] = None,
     batch_size: Annotated[int | None, typer.Option(help="Pairs per step (config: batch_size).")] = None,
-    lr: Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed (config: seed).")] = None,
+    lr: LrOpt = None,
+    seed: SeedOpt = None,
     threads: ThreadsOpt = None,
     classes: Annotated[list[str] | None, typer.Option(
         "--classes", help="Train on this pair class only, repeatable (an individual model) (config: classes).")] = None,
     device: DeviceOpt = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")] = False,
+    resume: ResumeOpt = False,
     init_from: Annotated[Path | None, typer.Option(
         help="Initial weights: a sempnbv checkpoint or an official AdaPoinTr .pth ({'base_model': ...}) "
              "(config: init_from).")] = None,
@@ -80,9 +101,6 @@ def train_completion(
     last.pt). Killed runs continue with --resume. Under `torchrun --nproc_per_node N` the N processes share
     each step's batch (--batch-size stays the global batch); rank 0 writes the run folder."""
     with user_errors(ctx):
-        for c in classes or ():
-            if c not in CLASSES:
-                raise InputError(f"--classes {c!r}: expected one of {', '.join(CLASSES)}")
         flags = {"model": model, "epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed,
                  "threads": threads, "classes": tuple(classes) if classes else None, "device": device,
                  "init_from": str(init_from) if init_from is not None else None}
@@ -92,12 +110,8 @@ def train_completion(
         with training_progress() as bar:
             res = run(cfg, data, out, resume=resume, stop_after=stop_after,
                       progress=None if bar is None else _train_hook(bar))
-        if bar is None:    # another rank under torchrun: rank 0 reports
-            return
-        if res.best is not None and res.best_value is not None:
-            out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at epoch {res.best_epoch})")
-        out_console.print(f"last: {res.last} (epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps)")
-        out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
+        if bar is not None:    # None: another rank under torchrun, rank 0 reports
+            print_train_result(res, f"epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps")
 
 
 def pair_hook(bar, split: str):

@@ -16,7 +16,17 @@ from sempnbv_cli.cli.common import (
     training_progress,
     user_errors,
 )
-from sempnbv_cli.cli.completion import DeviceOpt, ThreadsOpt, pair_hook
+from sempnbv_cli.cli.completion import (
+    DeviceOpt,
+    LrOpt,
+    OutHelp,
+    ResumeOpt,
+    SeedOpt,
+    ThreadsOpt,
+    pair_hook,
+    print_train_result,
+    validation_events,
+)
 from sempnbv_cli.config import load_stage_config
 from sempnbv_cli.config.stereo import StereoTrainConfig
 from sempnbv_cli.errors import InputError
@@ -30,15 +40,13 @@ def _train_hook(bar):
     tasks: dict[str, int] = {}
 
     def hook(event: str, **info) -> None:
+        if validation_events(bar, tasks, event, info):
+            return
         if event == "start":
             tasks["train"] = bar.add_task("training", total=info["steps"], completed=info["done"])
         elif event == "step":
             bar.update(tasks["train"], advance=1,
                        description=f"training loss {info['loss']:.3f} EPE {info['epe_px']:.2f} px")
-        elif event == "val_start":
-            tasks["val"] = bar.add_task("  validation", total=info["pairs"])
-        elif event == "val_step":
-            bar.advance(tasks["val"])
         elif event == "val_end":
             if "val" in tasks:
                 bar.remove_task(tasks.pop("val"))
@@ -54,17 +62,16 @@ def train_stereo(
     data: Annotated[Path, typer.Option(help="stereo.h5 from gen-dataset (plants or --kind stereo-generic).")],
     model: Annotated[str | None, typer.Option(help="Model config: tiny (CPU, 2.1 M parameters) or paper "
                                                    "(Selective-IGEV-shaped, 13.1 M) (config: model).")] = None,
-    out: Annotated[Path, typer.Option(help="Run folder: best.pt, last.pt, history.json, manifest.")] = Path(
-        "runs/stereo"),
+    out: Annotated[Path, typer.Option(help=OutHelp)] = Path("runs/stereo"),
     config: ConfigOpt = None,
     set_: SetOpt = None,
     steps: Annotated[int | None, typer.Option(help="Optimiser steps in total (config: steps).")] = None,
     batch_size: Annotated[int | None, typer.Option(help="Crops per step (config: batch_size).")] = None,
-    lr: Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed (config: seed).")] = None,
+    lr: LrOpt = None,
+    seed: SeedOpt = None,
     threads: ThreadsOpt = None,
     device: DeviceOpt = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")] = False,
+    resume: ResumeOpt = False,
     init_from: Annotated[Path | None, typer.Option(
         help="Initial weights: another stereo checkpoint (e.g. trained on the generic set) "
              "(config: init_from).")] = None,
@@ -84,12 +91,8 @@ def train_stereo(
         with training_progress() as bar:
             res = run(cfg, data, out, resume=resume, stop_after=stop_after,
                       progress=None if bar is None else _train_hook(bar))
-        if bar is None:    # another rank under torchrun: rank 0 reports
-            return
-        if res.best is not None and res.best_value is not None:
-            out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at step {res.best_step})")
-        out_console.print(f"last: {res.last} (step {res.steps}/{cfg.steps})")
-        out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
+        if bar is not None:    # None: another rank under torchrun, rank 0 reports
+            print_train_result(res, f"step {res.steps}/{cfg.steps}")
 
 
 def _labelled(values: list[str] | None) -> dict[str, Path]:

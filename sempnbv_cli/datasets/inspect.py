@@ -10,11 +10,12 @@ import numpy as np
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.geometry.types import LABEL_COLORS
 from sempnbv_cli.io.atomic import write_png
-from sempnbv_cli.io.hdf5 import COMPLETION, SPLITS, decode, open_dataset, split_length
+from sempnbv_cli.io.hdf5 import COMPLETION, SPLITS, decode, open_dataset, require_finite, split_length
 
 
 def dataset_info(path: str | Path) -> dict:
-    """Schema, counts per split (and per class / species for completion) and point or pixel statistics."""
+    """Schema, counts per split (and per class / species for completion) and point or pixel statistics; an
+    InputError naming the field and row where the values it reads are NaN or inf (JSON has no NaN)."""
     with open_dataset(path) as f:
         schema = f.attrs["schema"]
         info: dict = {"file": str(path), "schema": schema, "schema_version": int(f.attrs["schema_version"]),
@@ -32,6 +33,8 @@ def dataset_info(path: str | Path) -> dict:
                 entry["partial_points"] = {"min": int(pc.min()), "mean": round(float(pc.mean()), 1),
                                            "max": int(pc.max())}
                 first = g["complete"][0]
+                require_finite(first, path, s, "complete", 0)
+                require_finite(g["offset"][:], path, s, "offset")
                 entry["complete_points"] = int(first.shape[0])
                 ext = first.max(axis=0) - first.min(axis=0)
                 entry["first_complete_extent_m"] = [round(float(e), 3) for e in ext]
@@ -40,6 +43,7 @@ def dataset_info(path: str | Path) -> dict:
                 entry["image_hw"] = list(g["left"].shape[1:3])
                 k = min(n, 16)
                 d, v = g["disparity"][:k], g["valid"][:k]
+                require_finite(d, path, s, "disparity")
                 entry["valid_fraction"] = round(float(v.mean()), 3)
                 entry["disparity_px"] = {"min": round(float(d[v].min()), 2), "median": round(float(np.median(d[v])), 2),
                                          "max": round(float(d[v].max()), 2)} if v.any() else {}
@@ -93,6 +97,8 @@ def show_sample(path: str | Path, index: int, out: str | Path, split: str | None
                      f"({s} #{i}, scene {decode(g['scene'][i:i + 1])[0]})")
             complete, csem = g["complete"][i], g["complete_semantic"][i]
             partial, psem, count = g["partial"][i], g["partial_semantic"][i], g["partial_count"][i]
+            require_finite(complete, path, s, "complete", i)
+            require_finite(partial, path, s, "partial", i)
             fig = plt.figure(figsize=(15, 9))
             lo, hi = complete.min(axis=0), complete.max(axis=0)
             clouds = [(partial[k, :count[k]], psem[k, :count[k]], f"partial {k + 1} ({count[k]} pts)")
@@ -102,6 +108,7 @@ def show_sample(path: str | Path, index: int, out: str | Path, split: str | None
         else:
             title = f"stereo pair ({s} #{i}, scene {decode(g['scene'][i:i + 1])[0]})"
             left, right, disp, valid = g["left"][i], g["right"][i], g["disparity"][i], g["valid"][i]
+            require_finite(disp, path, s, "disparity", i)
             fig, axes = plt.subplots(1, 3, figsize=(18, 4.2))
             axes[0].imshow(left)
             axes[0].set_title("left")

@@ -141,11 +141,16 @@ def decode(values: np.ndarray) -> list[str]:
     return [v.decode() if isinstance(v, bytes) else str(v) for v in np.asarray(values).tolist()]
 
 
-def require_finite(values: np.ndarray, path: str | Path, split: str, field: str, row: int) -> None:
+def require_finite(values: np.ndarray, path: str | Path, split: str, field: str, row: int | None = None) -> None:
     """An InputError naming the file, split, field and row when the float array `values` holds NaN or inf (a
-    schema-valid file can still carry them; training, evaluation and figures would fail far from the cause)."""
+    schema-valid file can still carry them; training, evaluation and figures would fail far from the cause).
+    `row`: the row `values` is; None: `values` stacks rows 0, 1, … and the first bad one is named."""
     a = np.asarray(values)
-    if a.dtype.kind in "fc" and not np.isfinite(a).all():
-        bad = int(a.size - np.count_nonzero(np.isfinite(a)))
-        raise InputError(f"{path}: {split}/{field} row {row} holds {bad} non-finite value(s) (NaN or inf); "
-                         "regenerate the dataset or drop that row")
+    if a.dtype.kind not in "fc" or np.isfinite(a).all():
+        return
+    if row is None:
+        row = int(np.flatnonzero(~np.isfinite(a.reshape(len(a), -1)).all(axis=1))[0])
+        a = a[row]
+    bad = int(a.size - np.count_nonzero(np.isfinite(a)))
+    raise InputError(f"{path}: {split}/{field} row {row} holds {bad} non-finite value(s) (NaN or inf); "
+                     "regenerate the dataset or drop that row")

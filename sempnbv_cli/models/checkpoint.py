@@ -17,6 +17,7 @@ each network's files is described in docs/completion.md and docs/stereo.md.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +39,8 @@ class CheckpointKind:
     dataclass, the keys foreign weight files keep their state dict under, and the one-line hints of errors."""
 
     kind: str
-    config_class: Callable[[], type]
+    #: "module:Class" of the model-config dataclass (imported when needed: the models import this module)
+    config_class: str
     #: Keys of a foreign file (official weights) that hold its state dict, tried in order.
     state_keys: tuple[str, ...]
     expected_state: str
@@ -52,10 +54,17 @@ class CheckpointKind:
     def format(self) -> str:
         return f"sempnbv.{self.kind}_checkpoint"
 
+    def api(self) -> tuple[Callable[..., Any], ...]:
+        """The functions a network's checkpoint module exports: (model_config_from_plain, save_checkpoint,
+        load_checkpoint, extract_state_dict, load_weights, export_weights), bound to this kind."""
+        return (self.model_config_from_plain, self.save_checkpoint, self.load_checkpoint, self.extract_state_dict,
+                self.load_weights, self.export_weights)
+
     def model_config_from_plain(self, data: Any, source: str = "checkpoint") -> Any:
         """The model config from its plain form (lists back to tuples where the field's default is a tuple);
         InputError for unknown fields or bad values."""
-        cls = self.config_class()
+        module, _, name = self.config_class.partition(":")
+        cls = getattr(importlib.import_module(module), name)
         if not isinstance(data, dict):
             raise InputError(f"{source}: model_config is {type(data).__name__}, expected a mapping")
         fields = {f.name: f for f in dataclasses.fields(cls)}

@@ -72,9 +72,11 @@ def torch_load(path: str | Path, map_location: str | torch.device = "cpu") -> An
         return torch.load(p, map_location=map_location, weights_only=True)
     except pickle.UnpicklingError as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        if "weights only" in str(e).lower() or "weights_only" in str(e).lower():
+        refused = [ln.strip() for ln in str(e).splitlines() if "unsupported global" in ln.lower()]
+        if refused:
+            what = refused[0].split(" was not", 1)[0].removeprefix("WeightsUnpickler error: ")
             raise InputError(f"{p}: checkpoint holds Python objects that weights_only loading refuses "
-                             f"({first}); only plain-data checkpoints are accepted") from None
+                             f"({what}); only plain-data checkpoints are accepted") from None
         raise InputError(f"{p}: not a readable checkpoint (corrupt or truncated?): {first}") from None
     except Exception as e:  # torch.load of arbitrary bytes raises anything from IndexError to RuntimeError
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__

@@ -20,3 +20,18 @@ def test_same_payload_gives_the_same_bytes_under_any_file_name(module, tmp_path)
     assert torch.equal(back["model_state"]["w"], payload["model_state"]["w"]) and back["step"] == 7
     changed = module.save_checkpoint(tmp_path / "c.pt", payload | {"step": 8})
     assert sha256_file(changed) != sha256_file(a)
+
+
+@pytest.mark.parametrize("module", [completion_ckpt, stereo_ckpt], ids=["completion", "stereo"])
+def test_random_bytes_are_not_a_pytorch_checkpoint(module, tmp_path):
+    import numpy as np
+
+    from sempnbv_cli.errors import InputError
+
+    noise = np.random.default_rng(3).integers(0, 256, 4096, dtype=np.uint8)
+    noise[0] = 0x37                                    # neither a zip archive ("PK") nor a pickle (0x80)
+    path = tmp_path / "noise.pt"
+    path.write_bytes(noise.tobytes())
+    with pytest.raises(InputError, match=r"noise\.pt: not a PyTorch checkpoint") as err:
+        module.load_checkpoint(path)
+    assert "Python objects" not in str(err.value)

@@ -145,7 +145,7 @@ def test_cli_train_then_eval(data, tmp_path):
     r = runner.invoke(app, ["train-completion", "--data", str(tmp_path / "missing.h5"), "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and "dataset file not found" in r.output
     r = runner.invoke(app, ["train-completion", "--data", str(data), "--classes", "root"])
-    assert r.exit_code == 2 and "--classes 'root'" in r.output
+    assert r.exit_code == 2 and "completion_train.classes" in r.output and "'root'" in r.output
     r = runner.invoke(app, ["eval-completion", "--data", str(data), "--individual", str(out / "best.pt")])
     assert r.exit_code == 2 and "CLASS=PATH" in r.output
     r = runner.invoke(app, ["eval-completion", "--data", str(data), "--ckpt", str(tmp_path / "nope.pt")])

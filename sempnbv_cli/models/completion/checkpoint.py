@@ -9,20 +9,13 @@ prefixes (DataParallel); `extract_state_dict` accepts them, `{"model": ...}` and
 
 from __future__ import annotations
 
-from sempnbv_cli.models.checkpoint import FORMAT_VERSION, REQUIRED, CheckpointKind
-
-
-def _config_class() -> type:
-    from sempnbv_cli.models.completion import AdaPoinTrConfig
-
-    return AdaPoinTrConfig
-
+from sempnbv_cli.models.checkpoint import CheckpointKind
 
 #: Entries `export_weights` keeps: what inference needs, plus provenance.
 INFERENCE_KEYS = ("model_name", "model_config", "model_state", "epoch", "step", "train_config", "metrics", "best")
 
 KIND = CheckpointKind(
-    kind="completion", config_class=_config_class, state_keys=("base_model", "model"),
+    kind="completion", config_class="sempnbv_cli.models.completion:AdaPoinTrConfig", state_keys=("base_model", "model"),
     expected_state="{'base_model': state_dict} as in official AdaPoinTr checkpoints, or a sempnbv checkpoint",
     foreign_hint="an official AdaPoinTr checkpoint (weights only, no model config); use it with --init-from, "
                  "or Completer.from_checkpoint(path, model='paper')",
@@ -30,12 +23,5 @@ KIND = CheckpointKind(
     inference_keys=INFERENCE_KEYS, squeeze_singleton=True)
 
 FORMAT = KIND.format
-model_config_from_plain = KIND.model_config_from_plain
-save_checkpoint = KIND.save_checkpoint
-load_checkpoint = KIND.load_checkpoint
-extract_state_dict = KIND.extract_state_dict
-load_weights = KIND.load_weights
-export_weights = KIND.export_weights
-
-__all__ = ["FORMAT", "FORMAT_VERSION", "INFERENCE_KEYS", "KIND", "REQUIRED", "export_weights", "extract_state_dict",
-           "load_checkpoint", "load_weights", "model_config_from_plain", "save_checkpoint"]
+(model_config_from_plain, save_checkpoint, load_checkpoint, extract_state_dict, load_weights,
+ export_weights) = KIND.api()

@@ -8,31 +8,17 @@ the official Selective-IGEV checkpoints are not (see `igev.py` and docs/stereo.m
 
 from __future__ import annotations
 
-from sempnbv_cli.models.checkpoint import FORMAT_VERSION, REQUIRED, CheckpointKind
-
-
-def _config_class() -> type:
-    from sempnbv_cli.models.stereo.config import IGEVConfig
-
-    return IGEVConfig
-
+from sempnbv_cli.models.checkpoint import CheckpointKind
 
 #: Entries `export_weights` keeps: what inference needs, plus provenance.
 INFERENCE_KEYS = ("model_name", "model_config", "model_state", "step", "train_config", "metrics", "best", "init_from")
 
 KIND = CheckpointKind(
-    kind="stereo", config_class=_config_class, state_keys=("model", "state_dict"),
+    kind="stereo", config_class="sempnbv_cli.models.stereo.config:IGEVConfig", state_keys=("model", "state_dict"),
     expected_state="a sempnbv stereo checkpoint or a state dict",
     foreign_hint="weights without a model config (another layout); use them with --init-from",
     mismatch_hint="is it a checkpoint of another --model?", inference_keys=INFERENCE_KEYS)
 
 FORMAT = KIND.format
-model_config_from_plain = KIND.model_config_from_plain
-save_checkpoint = KIND.save_checkpoint
-load_checkpoint = KIND.load_checkpoint
-extract_state_dict = KIND.extract_state_dict
-load_weights = KIND.load_weights
-export_weights = KIND.export_weights
-
-__all__ = ["FORMAT", "FORMAT_VERSION", "INFERENCE_KEYS", "KIND", "REQUIRED", "export_weights", "extract_state_dict",
-           "load_checkpoint", "load_weights", "model_config_from_plain", "save_checkpoint"]
+(model_config_from_plain, save_checkpoint, load_checkpoint, extract_state_dict, load_weights,
+ export_weights) = KIND.api()
