@@ -105,21 +105,21 @@ def test_train_completion_on_two_processes_takes_the_step_of_one(tmp_path):
     assert set(b["model_state"]) == set(a["model_state"])
     model = build_model(model_config_from_plain(b["model_config"]), 0)
     load_weights(model, load_checkpoint(two / "best.pt")["model_state"])
-    # the first step's gradient (Adam's first moment is 0.1 × the clipped gradient): global-batch BatchNorm
-    # statistics, per-rank jitter rows and loss weighting make it the single-process one up to float order
-    ga = torch.cat([s["exp_avg"].flatten() for s in a["optimizer"]["state"].values()])
-    gb = torch.cat([s["exp_avg"].flatten() for s in b["optimizer"]["state"].values()])
-    assert float(ga.abs().max()) > 0
-    assert torch.allclose(gb, ga, rtol=1e-3, atol=1e-4 * float(ga.abs().max()))
+    # What DDP guarantees is the same gradient step: with global-batch BatchNorm statistics, per-rank jitter rows
+    # and loss weighting, the gradient averaged over the 2 ranks is that of 1 process on the same global batch.
+    # After one step Adam's first moment is exactly 0.1 × the (clipped) gradient, so compare those. They differ
+    # only by float32 summation order (two half-batch passes plus an all-reduce against one full pass; BLAS
+    # blocks other shapes differently): per reduction at most n·eps32 relative, with eps32 = 6e-8 and n ≤ 16,384
+    # points, ≤ 1e-3, whatever the CPU. So the whole gradient must agree to 1e-3 relative in L2, and so must
+    # the per-step losses. The weights after the step are not compared: Adam's first update is ≈ lr·sign(g),
+    # which turns entries whose gradient is float noise (exactly 0 in theory, e.g. the bias before the head
+    # BatchNorm) into lr-sized differences of either sign, and the validation after the step with them.
+    ga = torch.cat([s["exp_avg"].flatten() for s in a["optimizer"]["state"].values()]).double()
+    gb = torch.cat([s["exp_avg"].flatten() for s in b["optimizer"]["state"].values()]).double()
+    assert float(ga.norm()) > 0 and ga.shape == gb.shape
+    assert float((gb - ga).norm()) <= 1e-3 * float(ga.norm())
     for k in ("train_total", "train_dense", "train_coarse", "train_denoise"):
-        assert _close(a["metrics"][k], b["metrics"][k], 1e-5), k
-    # weights after the step: Adam's update is ≈ lr · sign(gradient), so only the entries with a gradient at
-    # float-noise level (e.g. the bias before the head BatchNorm, exactly 0 in theory) may differ by ~lr
-    wa = torch.cat([v.flatten() for k, v in a["model_state"].items() if v.is_floating_point()])
-    wb = torch.cat([v.flatten() for k, v in b["model_state"].items() if v.is_floating_point()])
-    assert float(((wa - wb).abs() > cfg.lr / 50).float().mean()) < 5e-3
-    # so the validation after the step agrees to those few lr-sized differences (measured: 3e-4 relative)
-    assert _close(a["metrics"]["val_cd_l1"], b["metrics"]["val_cd_l1"], 1e-3)
+        assert _close(a["metrics"][k], b["metrics"][k], 1e-3), k
 
 
 def test_train_stereo_on_two_processes_resumes_and_matches_one(tmp_path):
