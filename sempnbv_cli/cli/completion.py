@@ -42,12 +42,31 @@ def validation_events(bar, tasks: dict[str, int], event: str, info: dict) -> boo
     return True
 
 
-def print_train_result(res, position: str) -> None:
-    """Where a training run left best.pt, last.pt (at `position`), history and manifest."""
+def run_flags(device: str | None, init_from: Path | None) -> dict:
+    """The run-level config fields given as options (None: the config's)."""
+    return {"device": device, "init_from": str(init_from) if init_from is not None else None}
+
+
+def run_training(train, cfg, data: Path, out: Path, resume: bool, stop_after: int | None, make_hook,
+                 position) -> None:
+    """Call the training stage `train` with a progress bar (in rank 0 only, under torchrun) and print where it
+    left best.pt, last.pt (at `position(res)`), history and manifest."""
+    with training_progress() as bar:
+        res = train(cfg, data, out, resume=resume, stop_after=stop_after,
+                    progress=None if bar is None else make_hook(bar))
+    if bar is None:    # another rank under torchrun: rank 0 reports
+        return
     if res.best is not None and res.best_value is not None:
         out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at {res.unit} {res.best_at})")
-    out_console.print(f"last: {res.last} ({position})")
+    out_console.print(f"last: {res.last} ({position(res)})")
     out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
+
+
+def print_table(res) -> None:
+    """An evaluation stage's Markdown table, then where its outputs went."""
+    console.print(res.markdown.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
+    figure = f"; figure: {res.figure}" if res.figure is not None else ""
+    out_console.print(f"table: {res.markdown}; json: {res.json}{figure}; manifest: {res.manifest}")
 
 
 def _train_hook(bar):
@@ -102,16 +121,12 @@ def train_completion(
     each step's batch (--batch-size stays the global batch); rank 0 writes the run folder."""
     with user_errors(ctx):
         flags = {"model": model, "epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed,
-                 "threads": threads, "classes": tuple(classes) if classes else None, "device": device,
-                 "init_from": str(init_from) if init_from is not None else None}
+                 "threads": threads, "classes": tuple(classes) if classes else None} | run_flags(device, init_from)
         cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_, flags)
-        from sempnbv_cli.training.completion import train_completion as run
+        from sempnbv_cli.training.completion import train_completion
 
-        with training_progress() as bar:
-            res = run(cfg, data, out, resume=resume, stop_after=stop_after,
-                      progress=None if bar is None else _train_hook(bar))
-        if bar is not None:    # None: another rank under torchrun, rank 0 reports
-            print_train_result(res, f"epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps")
+        run_training(train_completion, cfg, data, out, resume, stop_after, _train_hook,
+                     lambda res: f"epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps")
 
 
 def pair_hook(bar, split: str):
@@ -181,9 +196,7 @@ def eval_completion(
         with progress_bar() as bar:
             res = run_eval_completion(cfg, data, out, ckpt, per_class, split=split, max_pairs=max_pairs,
                                       baseline=baseline, figure=figure, progress=pair_hook(bar, split))
-        console.print(res.markdown.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
-        figure_note = f"; figure: {res.figure}" if res.figure is not None else ""
-        out_console.print(f"table: {res.markdown}; json: {res.json}{figure_note}; manifest: {res.manifest}")
+        print_table(res)
 
 
 def export_completion(

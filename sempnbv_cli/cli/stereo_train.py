@@ -10,10 +10,8 @@ import typer
 from sempnbv_cli.cli.common import (
     ConfigOpt,
     SetOpt,
-    console,
     out_console,
     progress_bar,
-    training_progress,
     user_errors,
 )
 from sempnbv_cli.cli.completion import (
@@ -24,7 +22,9 @@ from sempnbv_cli.cli.completion import (
     SeedOpt,
     ThreadsOpt,
     pair_hook,
-    print_train_result,
+    print_table,
+    run_flags,
+    run_training,
     validation_events,
 )
 from sempnbv_cli.config import load_stage_config
@@ -84,15 +84,12 @@ def train_stereo(
     batch); rank 0 writes the run folder."""
     with user_errors(ctx):
         flags = {"model": model, "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed,
-                 "threads": threads, "device": device, "init_from": str(init_from) if init_from is not None else None}
+                 "threads": threads} | run_flags(device, init_from)
         cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, flags)
-        from sempnbv_cli.training.stereo import train_stereo as run
+        from sempnbv_cli.training.stereo import train_stereo
 
-        with training_progress() as bar:
-            res = run(cfg, data, out, resume=resume, stop_after=stop_after,
-                      progress=None if bar is None else _train_hook(bar))
-        if bar is not None:    # None: another rank under torchrun, rank 0 reports
-            print_train_result(res, f"step {res.steps}/{cfg.steps}")
+        run_training(train_stereo, cfg, data, out, resume, stop_after, _train_hook,
+                     lambda res: f"step {res.steps}/{cfg.steps}")
 
 
 def _labelled(values: list[str] | None) -> dict[str, Path]:
@@ -140,8 +137,7 @@ def eval_stereo(
         with progress_bar() as bar:
             res = run_eval_stereo(cfg, sgbm_cfg, data, out, checkpoints, sgbm=sgbm, split=split,
                                   max_pairs=max_pairs, iters=iters, progress=pair_hook(bar, split))
-        console.print(res.markdown.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
-        out_console.print(f"table: {res.markdown}; json: {res.json}; manifest: {res.manifest}")
+        print_table(res)
 
 
 def export_stereo(

@@ -1,6 +1,8 @@
-"""Training and evaluation of the completion model.
+"""The training stages of both networks and their evaluations.
 
-`completion` (train-completion: loop, validation, resume), `schedules` (LR / BN-momentum schedules, AdamW
-groups), `evaluate` (eval-completion: the paper's Table I with a trivial baseline), `figures`. The
-checkpoint format lives with the model, in `sempnbv_cli.models.completion.checkpoint`.
+`run` (the training-run scaffold: folder and resume checks, init-from, best/last, history, run record),
+`completion` (train-completion), `stereo` (train-stereo), `evaluate` (eval-completion: the paper's Table I),
+`stereo_eval` (eval-stereo: Table II), `export` (export-completion / export-stereo), `distributed` (torchrun),
+`schedules`, `figures`, `common`. Each stage's entry writes its own run record; the checkpoint format lives in
+`sempnbv_cli.models.checkpoint`. See docs/completion.md and docs/stereo.md.
 """
