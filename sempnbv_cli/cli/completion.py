@@ -62,8 +62,11 @@ def run_training(train, cfg, data: Path, out: Path, resume: bool, stop_after: in
     out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
 
 
-def print_table(res) -> None:
-    """An evaluation stage's Markdown table, then where its outputs went."""
+def run_evaluation(evaluate, *args, split: str, **kwargs) -> None:
+    """Call the evaluation stage `evaluate` with a progress bar, print its Markdown table and where its outputs
+    went."""
+    with progress_bar() as bar:
+        res = evaluate(*args, split=split, progress=pair_hook(bar, split), **kwargs)
     console.print(res.markdown.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
     figure = f"; figure: {res.figure}" if res.figure is not None else ""
     out_console.print(f"table: {res.markdown}; json: {res.json}{figure}; manifest: {res.manifest}")
@@ -193,22 +196,28 @@ def eval_completion(
         per_class = _individual(individual)
         from sempnbv_cli.training.evaluate import run_eval_completion
 
-        with progress_bar() as bar:
-            res = run_eval_completion(cfg, data, out, ckpt, per_class, split=split, max_pairs=max_pairs,
-                                      baseline=baseline, figure=figure, progress=pair_hook(bar, split))
-        print_table(res)
+        run_evaluation(run_eval_completion, cfg, data, out, ckpt, per_class, split=split, max_pairs=max_pairs,
+                       baseline=baseline, figure=figure)
 
 
-def export_completion(
-    ctx: typer.Context,
-    src: Annotated[Path, typer.Argument(help="Training checkpoint (best.pt or last.pt).")],
-    dst: Annotated[Path, typer.Argument(help="Inference checkpoint to write, e.g. data/models/completion_tiny.pt.")],
-) -> None:
-    """Write an inference-only copy of a training checkpoint (no optimiser, scheduler or RNG state): the file
-    to ship or to pass to `run-nbv --ckpt`."""
-    with user_errors(ctx):
-        from sempnbv_cli.models.completion.checkpoint import KIND
-        from sempnbv_cli.training.export import export_checkpoint
+SrcArg = Annotated[Path, typer.Argument(help="Training checkpoint (best.pt or last.pt).")]
+DstArg = Annotated[Path, typer.Argument(help="Inference checkpoint to write, e.g. data/models/<network>_tiny.pt; "
+                                             "its manifest is written beside it.")]
 
-        path = export_checkpoint(KIND, src, dst)
-        out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")
+
+def export_command(kind: str, doc: str):
+    """The export-<kind> command: an inference-only copy of a `kind` training checkpoint (`training.export`)."""
+
+    def export(ctx: typer.Context, src: SrcArg, dst: DstArg) -> None:
+        with user_errors(ctx):
+            from sempnbv_cli.training.export import export_checkpoint
+
+            path = export_checkpoint(kind, src, dst)
+            out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")
+
+    export.__doc__ = doc
+    return export
+
+
+export_completion = export_command("completion", """Write an inference-only copy of a training checkpoint (no
+    optimiser, scheduler or RNG state): the file to ship or to pass to `run-nbv --ckpt`.""")

@@ -10,8 +10,6 @@ import typer
 from sempnbv_cli.cli.common import (
     ConfigOpt,
     SetOpt,
-    out_console,
-    progress_bar,
     user_errors,
 )
 from sempnbv_cli.cli.completion import (
@@ -21,8 +19,8 @@ from sempnbv_cli.cli.completion import (
     ResumeOpt,
     SeedOpt,
     ThreadsOpt,
-    pair_hook,
-    print_table,
+    export_command,
+    run_evaluation,
     run_flags,
     run_training,
     validation_events,
@@ -134,22 +132,10 @@ def eval_stereo(
         checkpoints = _labelled(ckpt)
         from sempnbv_cli.training.stereo_eval import run_eval_stereo
 
-        with progress_bar() as bar:
-            res = run_eval_stereo(cfg, sgbm_cfg, data, out, checkpoints, sgbm=sgbm, split=split,
-                                  max_pairs=max_pairs, iters=iters, progress=pair_hook(bar, split))
-        print_table(res)
+        run_evaluation(run_eval_stereo, cfg, sgbm_cfg, data, out, checkpoints, sgbm=sgbm, split=split,
+                       max_pairs=max_pairs, iters=iters)
 
 
-def export_stereo(
-    ctx: typer.Context,
-    src: Annotated[Path, typer.Argument(help="Training checkpoint (best.pt or last.pt).")],
-    dst: Annotated[Path, typer.Argument(help="Inference checkpoint to write, e.g. data/models/stereo_tiny.pt.")],
-) -> None:
-    """Write an inference-only copy of a stereo training checkpoint (no optimiser or scheduler state): the file
-    to ship or to pass to `stereo predict --ckpt` and `run-nbv --depth net --stereo-ckpt`."""
-    with user_errors(ctx):
-        from sempnbv_cli.models.stereo.checkpoint import KIND
-        from sempnbv_cli.training.export import export_checkpoint
-
-        path = export_checkpoint(KIND, src, dst)
-        out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")
+export_stereo = export_command("stereo", """Write an inference-only copy of a stereo training checkpoint (no
+    optimiser or scheduler state): the file to ship or to pass to `stereo predict --ckpt` and
+    `run-nbv --depth net --stereo-ckpt`.""")

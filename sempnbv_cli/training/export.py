@@ -5,18 +5,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sempnbv_cli.models.checkpoint import CheckpointKind
 
-
-def export_checkpoint(kind: CheckpointKind, src: str | Path, dst: str | Path) -> Path:
-    """Write the inference subset of the `kind` training checkpoint `src` to `dst` (the file to ship); the
-    manifest names `src` with its hash. Returns `dst`."""
+def export_checkpoint(kind: str, src: str | Path, dst: str | Path) -> Path:
+    """Write the inference subset of the `kind` ("completion" or "stereo") training checkpoint `src` to `dst`
+    (the file to ship); the manifest names `src` with its hash. Returns `dst`."""
     from sempnbv_cli.io.manifest import RunRecord
+    from sempnbv_cli.models.completion.checkpoint import KIND as COMPLETION
+    from sempnbv_cli.models.stereo.checkpoint import KIND as STEREO
 
+    checkpoint = {"completion": COMPLETION, "stereo": STEREO}[kind]
     dst = Path(dst)
-    record = RunRecord(dst.parent, f"{kind.kind}_export", None, None, name=dst.name)
+    record = RunRecord(dst.parent, f"{kind}_export", None, None, name=dst.name)
     record.add_input(src)
-    path = kind.export_weights(src, dst)
+    path = checkpoint.export_weights(src, dst)
     record.add_output(path)
     record.finish()
     return path

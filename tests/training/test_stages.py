@@ -54,7 +54,7 @@ def test_stages_called_from_python_write_their_run_record(completion_data, untra
     stereo = write_stereo(tmp_path / "stereo.h5")
     res = run_eval_stereo(StereoTrainConfig(threads=1), SGBMConfig(), stereo, tmp_path / "seval", max_pairs=1)
     assert json.loads(res.manifest.read_text())["stage"] == "stereo_eval"
-    shipped = export_checkpoint(completion_ckpt.KIND, untrained, tmp_path / "ship" / "tiny.pt")
+    shipped = export_checkpoint("completion", untrained, tmp_path / "ship" / "tiny.pt")
     man = json.loads((tmp_path / "ship" / "tiny.pt.manifest.json").read_text())
     assert man["stage"] == "completion_export" and man["outputs"] == [str(shipped)] and str(untrained) in man["inputs"]
 
