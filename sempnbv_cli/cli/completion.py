@@ -42,6 +42,14 @@ def validation_events(bar, tasks: dict[str, int], event: str, info: dict) -> boo
     return True
 
 
+def end_round(bar, tasks: dict[str, int], line: str, keep: str | None = None) -> None:
+    """Close the progress bars of a training round (an epoch, or the steps up to a validation) but `keep`'s;
+    print the round's line."""
+    for k in [k for k in ("train", "val") if k in tasks and k != keep]:
+        bar.remove_task(tasks.pop(k))
+    bar.console.print(line, highlight=False)
+
+
 def run_flags(device: str | None, init_from: Path | None) -> dict:
     """The run-level config fields given as options (None: the config's)."""
     return {"device": device, "init_from": str(init_from) if init_from is not None else None}
@@ -86,13 +94,10 @@ def _train_hook(bar):
         elif event == "step":
             bar.update(tasks["train"], advance=1, description=f"{state['label']} loss {info['loss']:.3f}")
         elif event == "epoch_end":
-            for k in ("train", "val"):
-                if k in tasks:
-                    bar.remove_task(tasks.pop(k))
             m = info["metrics"]
             val = f", val CD-l1 {m['val_cd_l1']:.3f}" if "val_cd_l1" in m else ""
-            bar.console.print(f"epoch {m['epoch']}: loss {m.get('train_total', float('nan')):.3f} (×1000), "
-                              f"lr {m['lr']:.2e}, {m['seconds']:.0f} s{val}", highlight=False)
+            end_round(bar, tasks, f"epoch {m['epoch']}: loss {m.get('train_total', float('nan')):.3f} (×1000), "
+                                  f"lr {m['lr']:.2e}, {m['seconds']:.0f} s{val}")
     return hook
 
 

@@ -19,6 +19,7 @@ from sempnbv_cli.cli.completion import (
     ResumeOpt,
     SeedOpt,
     ThreadsOpt,
+    end_round,
     export_command,
     run_evaluation,
     run_flags,
@@ -46,12 +47,11 @@ def _train_hook(bar):
             bar.update(tasks["train"], advance=1,
                        description=f"training loss {info['loss']:.3f} EPE {info['epe_px']:.2f} px")
         elif event == "val_end":
-            if "val" in tasks:
-                bar.remove_task(tasks.pop("val"))
             m = info["metrics"]
             val = f", val EPE {m['val_epe_px']:.3f} px, Bad-2 {m['val_bad_2.0']:.1f} %" if "val_epe_px" in m else ""
-            bar.console.print(f"step {m['step']}: loss {m['train_loss']:.3f}, train EPE {m['train_epe_px']:.3f} px, "
-                              f"lr {m['lr']:.2e}, {m['s_per_step']:.2f} s/step{val}", highlight=False)
+            end_round(bar, tasks, f"step {m['step']}: loss {m['train_loss']:.3f}, train EPE "
+                                  f"{m['train_epe_px']:.3f} px, lr {m['lr']:.2e}, {m['s_per_step']:.2f} s/step{val}",
+                      keep="train")
     return hook
 
 
