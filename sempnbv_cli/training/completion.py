@@ -241,9 +241,8 @@ def _train_completion(cfg: CompletionTrainConfig, data: Path, out: Path, dev: to
                 if progress is not None:
                     progress("epoch_end", metrics=metrics)
         epochs_done = run.history[-1]["epoch"] if run.history else start_epoch
-        return run.finish(model, dev, step, epochs_done,
-                          resumed_from_epoch=start_epoch if resume else None, train_pairs=len(train_ds),
-                          val_pairs=len(val_ds))
+        return run.finish(model, dev, step, epochs_done, resumed_from_epoch=start_epoch if resume else None,
+                          stop_after=stop_after, train_pairs=len(train_ds), val_pairs=len(val_ds))
 
 
 def _train_epoch(model: torch.nn.Module, ds: CompletionH5Dataset, opt: torch.optim.Optimizer,

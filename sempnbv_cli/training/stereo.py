@@ -250,7 +250,7 @@ def _train_stereo(cfg: StereoTrainConfig, data: Path, out: Path, dev: torch.devi
                 run.save(lambda: loop.payload(run.history[-1] if run.history else {}), history=False)
         if start == end and dctx.is_main and not run.last_path.exists():
             run.save(lambda: loop.payload({}), history=False)
-        return run.finish(model, dev, loop.step, resumed_from_step=start if resume else None,
+        return run.finish(model, dev, loop.step, resumed_from_step=start if resume else None, stop_after=stop_after,
                           train_pairs=len(train_ds), val_pairs=len(val_ds) if val_ds is not None else 0,
                           val_split=val_split, train_iters=loop.train_iters, valid_iters=loop.valid_iters)
 

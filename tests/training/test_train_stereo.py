@@ -90,6 +90,7 @@ def test_resume_gives_the_same_parameters_as_an_uninterrupted_run(data, tmp_path
 
 def test_rerun_and_resume_errors(one_run, data, tmp_path):
     out, _ = one_run
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
     with pytest.raises(InputError, match="--resume"):
         train_stereo(StereoTrainConfig(**FAST), data, out)
     with pytest.raises(ConfigError, match="lr"):
@@ -99,6 +100,7 @@ def test_rerun_and_resume_errors(one_run, data, tmp_path):
     # the run is of the micro model: resuming it as this version's `tiny` would quietly finish another model
     with pytest.raises(ConfigError, match="model differs from this version's in"):
         train_stereo(StereoTrainConfig(**FAST), data, out, resume=True)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before      # refused runs change nothing
     done = train_stereo(StereoTrainConfig(**FAST), data, out, resume=True, model_config=micro_config())
     assert done.steps == 4                                              # finished: nothing more to do
     with pytest.raises(InputError, match="does not fit"):
