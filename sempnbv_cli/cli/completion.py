@@ -22,8 +22,62 @@ from sempnbv_cli.errors import InputError
 SECTION = "completion_train"
 CLASSES = ("whole", "leaf", "stem", "flower")
 
-DeviceOpt = Annotated[str, typer.Option(help="Torch device: cpu or cuda.")]
+DeviceOpt = Annotated[str | None, typer.Option(help="Torch device: cpu or cuda (config: device, default cpu).")]
 ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (config: threads, default 1).")]
+# options both training commands share
+OutHelp = "Run folder: best.pt, last.pt, history.json, resolved_config.yaml, manifest.json."
+LrOpt = Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")]
+SeedOpt = Annotated[int | None, typer.Option(help="Seed (config: seed).")]
+ResumeOpt = Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")]
+
+
+def validation_events(bar, tasks: dict[str, int], event: str, info: dict) -> bool:
+    """Show the validation progress events both training stages send (val_start, val_step); False for others."""
+    if event == "val_start":
+        tasks["val"] = bar.add_task("  validation", total=info["pairs"])
+    elif event == "val_step":
+        bar.advance(tasks["val"])
+    else:
+        return False
+    return True
+
+
+def end_round(bar, tasks: dict[str, int], line: str, keep: str | None = None) -> None:
+    """Close the progress bars of a training round (an epoch, or the steps up to a validation) but `keep`'s;
+    print the round's line."""
+    for k in [k for k in ("train", "val") if k in tasks and k != keep]:
+        bar.remove_task(tasks.pop(k))
+    bar.console.print(line, highlight=False)
+
+
+def run_flags(device: str | None, init_from: Path | None) -> dict:
+    """The run-level config fields given as options (None: the config's)."""
+    return {"device": device, "init_from": str(init_from) if init_from is not None else None}
+
+
+def run_training(train, cfg, data: Path, out: Path, resume: bool, stop_after: int | None, make_hook,
+                 position) -> None:
+    """Call the training stage `train` with a progress bar (in rank 0 only, under torchrun) and print where it
+    left best.pt, last.pt (at `position(res)`), history and manifest."""
+    with training_progress() as bar:
+        res = train(cfg, data, out, resume=resume, stop_after=stop_after,
+                    progress=None if bar is None else make_hook(bar))
+    if bar is None:    # another rank under torchrun: rank 0 reports
+        return
+    if res.best is not None and res.best_value is not None:
+        out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at {res.unit} {res.best_at})")
+    out_console.print(f"last: {res.last} ({position(res)})")
+    out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
+
+
+def run_evaluation(evaluate, *args, split: str, **kwargs) -> None:
+    """Call the evaluation stage `evaluate` with a progress bar, print its Markdown table and where its outputs
+    went."""
+    with progress_bar() as bar:
+        res = evaluate(*args, split=split, progress=pair_hook(bar, split), **kwargs)
+    console.print(res.markdown.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
+    figure = f"; figure: {res.figure}" if res.figure is not None else ""
+    out_console.print(f"table: {res.markdown}; json: {res.json}{figure}; manifest: {res.manifest}")
 
 
 def _train_hook(bar):
@@ -32,23 +86,18 @@ def _train_hook(bar):
     state: dict = {}
 
     def hook(event: str, **info) -> None:
+        if validation_events(bar, tasks, event, info):
+            return
         if event == "epoch_start":
             state["label"] = f"epoch {info['epoch']}/{info['epochs']}"
             tasks["train"] = bar.add_task(state["label"], total=info["steps"])
         elif event == "step":
             bar.update(tasks["train"], advance=1, description=f"{state['label']} loss {info['loss']:.3f}")
-        elif event == "val_start":
-            tasks["val"] = bar.add_task("  validation", total=info["pairs"])
-        elif event == "val_step":
-            bar.advance(tasks["val"])
         elif event == "epoch_end":
-            for k in ("train", "val"):
-                if k in tasks:
-                    bar.remove_task(tasks.pop(k))
             m = info["metrics"]
             val = f", val CD-l1 {m['val_cd_l1']:.3f}" if "val_cd_l1" in m else ""
-            bar.console.print(f"epoch {m['epoch']}: loss {m.get('train_total', float('nan')):.3f} (×1000), "
-                              f"lr {m['lr']:.2e}, {m['seconds']:.0f} s{val}", highlight=False)
+            end_round(bar, tasks, f"epoch {m['epoch']}: loss {m.get('train_total', float('nan')):.3f} (×1000), "
+                                  f"lr {m['lr']:.2e}, {m['seconds']:.0f} s{val}")
     return hook
 
 
@@ -57,21 +106,21 @@ def train_completion(
     data: Annotated[Path, typer.Option(help="completion.h5 from gen-dataset.")],
     model: Annotated[str | None, typer.Option(help="Model config: tiny (CPU, ≈1.8 M parameters) or paper "
                                                    "(AdaPoinTr PCN, 32.5 M) (config: model).")] = None,
-    out: Annotated[Path, typer.Option(help="Run folder: best.pt, last.pt, history.json, manifest.")] = Path(
-        "runs/completion"),
+    out: Annotated[Path, typer.Option(help=OutHelp)] = Path("runs/completion"),
     config: ConfigOpt = None,
     set_: SetOpt = None,
     epochs: Annotated[int | None, typer.Option(help="Epochs in total (config: epochs).")] = None,
     batch_size: Annotated[int | None, typer.Option(help="Pairs per step (config: batch_size).")] = None,
-    lr: Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed (config: seed).")] = None,
+    lr: LrOpt = None,
+    seed: SeedOpt = None,
     threads: ThreadsOpt = None,
     classes: Annotated[list[str] | None, typer.Option(
         "--classes", help="Train on this pair class only, repeatable (an individual model) (config: classes).")] = None,
-    device: DeviceOpt = "cpu",
-    resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")] = False,
+    device: DeviceOpt = None,
+    resume: ResumeOpt = False,
     init_from: Annotated[Path | None, typer.Option(
-        help="Initial weights: a sempnbv checkpoint or an official AdaPoinTr .pth ({'base_model': ...}).")] = None,
+        help="Initial weights: a sempnbv checkpoint or an official AdaPoinTr .pth ({'base_model': ...}) "
+             "(config: init_from).")] = None,
     stop_after: Annotated[int | None, typer.Option(
         help="Stop after this many epochs in this call (continue later with --resume).")] = None,
 ) -> None:
@@ -79,23 +128,25 @@ def train_completion(
     last.pt). Killed runs continue with --resume. Under `torchrun --nproc_per_node N` the N processes share
     each step's batch (--batch-size stays the global batch); rank 0 writes the run folder."""
     with user_errors(ctx):
-        for c in classes or ():
-            if c not in CLASSES:
-                raise InputError(f"--classes {c!r}: expected one of {', '.join(CLASSES)}")
         flags = {"model": model, "epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed,
-                 "threads": threads, "classes": tuple(classes) if classes else None}
+                 "threads": threads, "classes": tuple(classes) if classes else None} | run_flags(device, init_from)
         cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_, flags)
-        from sempnbv_cli.training.completion import train_completion as run
+        from sempnbv_cli.training.completion import train_completion
 
-        with training_progress() as bar:
-            res = run(cfg, data, out, device=device, resume=resume, init_from=init_from, stop_after=stop_after,
-                      progress=None if bar is None else _train_hook(bar))
-        if bar is None:    # another rank under torchrun: rank 0 reports
-            return
-        if res.best is not None and res.best_value is not None:
-            out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at epoch {res.best_epoch})")
-        out_console.print(f"last: {res.last} (epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps)")
-        out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
+        run_training(train_completion, cfg, data, out, resume, stop_after, _train_hook,
+                     lambda res: f"epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps")
+
+
+def pair_hook(bar, split: str):
+    """Rich progress for evaluation events: start(total), pair()."""
+    task = bar.add_task(f"evaluating {split}", total=None)
+
+    def hook(event: str, **info) -> None:
+        if event == "start":
+            bar.update(task, total=info["total"])
+        elif event == "pair":
+            bar.advance(task)
+    return hook
 
 
 def _individual(values: list[str] | None) -> dict[str, Path]:
@@ -134,7 +185,7 @@ def eval_completion(
     set_: SetOpt = None,
     threads: ThreadsOpt = None,
     seed: Annotated[int | None, typer.Option(help="Seed of the input upsampling (config: seed).")] = None,
-    device: DeviceOpt = "cpu",
+    device: DeviceOpt = None,
     max_pairs: Annotated[int | None, typer.Option(help="Evaluate at most this many pairs per class.")] = None,
     baseline: Annotated[bool, typer.Option(help="Also evaluate the trivial baseline (input upsampled).")] = True,
     figure: Annotated[bool, typer.Option(help="Also draw predictions.png: input, prediction and ground truth of "
@@ -145,55 +196,33 @@ def eval_completion(
     with user_errors(ctx):
         if split not in ("train", "val", "test"):
             raise InputError(f"--split {split!r}: expected train, val or test")
-        cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_, {"threads": threads, "seed": seed})
+        cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_,
+                                {"threads": threads, "seed": seed, "device": device})
         per_class = _individual(individual)
-        if ckpt is None and not per_class:
-            raise InputError("give --ckpt (a combined model) and/or --individual CLASS=PATH")
-        first = ckpt if ckpt is not None else next(iter(per_class.values()))
-        out_dir = out if out is not None else Path(first).parent / "eval"
-        from sempnbv_cli.io.manifest import RunRecord
-        from sempnbv_cli.training.evaluate import evaluate_completion, write_table
+        from sempnbv_cli.training.evaluate import run_eval_completion
 
-        record = RunRecord(out_dir, "completion_eval", {SECTION: cfg}, cfg.seed)
-        for p in [data, *([ckpt] if ckpt is not None else []), *per_class.values()]:
-            record.add_input(p)
-        with progress_bar() as bar:
-            task = bar.add_task(f"evaluating {split}", total=None)
-
-            def hook(event: str, **info) -> None:
-                if event == "start":
-                    bar.update(task, total=info["total"])
-                elif event == "pair":
-                    bar.advance(task)
-
-            result = evaluate_completion(data, ckpt, per_class, split=split, device=device, threads=cfg.threads,
-                                         seed=cfg.seed, baseline=baseline, max_pairs=max_pairs, progress=hook)
-        js, md = write_table(result, out_dir)
-        record.add_output(js)
-        record.add_output(md)
-        png = None
-        if figure and ckpt is not None:
-            from sempnbv_cli.models.completion.inference import Completer
-            from sempnbv_cli.training.figures import prediction_figure
-
-            png = prediction_figure(Completer.from_checkpoint(ckpt, device, cfg.threads), data,
-                                    out_dir / "predictions.png", split)
-            if png is not None:
-                record.add_output(png)
-        record.finish(rows={k: v.get("overall") for k, v in result["rows"].items()})
-        console.print(md.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
-        out_console.print(f"table: {md}; json: {js}" + (f"; figure: {png}" if png is not None else ""))
+        run_evaluation(run_eval_completion, cfg, data, out, ckpt, per_class, split=split, max_pairs=max_pairs,
+                       baseline=baseline, figure=figure)
 
 
-def export_completion(
-    ctx: typer.Context,
-    src: Annotated[Path, typer.Argument(help="Training checkpoint (best.pt or last.pt).")],
-    dst: Annotated[Path, typer.Argument(help="Inference checkpoint to write, e.g. data/models/completion_tiny.pt.")],
-) -> None:
-    """Write an inference-only copy of a training checkpoint (no optimiser, scheduler or RNG state): the file
-    to ship or to pass to `run-nbv --ckpt`."""
-    with user_errors(ctx):
-        from sempnbv_cli.models.completion.checkpoint import export_weights
+SrcArg = Annotated[Path, typer.Argument(help="Training checkpoint (best.pt or last.pt).")]
+DstArg = Annotated[Path, typer.Argument(help="Inference checkpoint to write, e.g. data/models/<network>_tiny.pt; "
+                                             "its manifest is written beside it.")]
 
-        path = export_weights(src, dst)
-        out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")
+
+def export_command(kind: str, doc: str):
+    """The export-<kind> command: an inference-only copy of a `kind` training checkpoint (`training.export`)."""
+
+    def export(ctx: typer.Context, src: SrcArg, dst: DstArg) -> None:
+        with user_errors(ctx):
+            from sempnbv_cli.training.export import export_checkpoint
+
+            path = export_checkpoint(kind, src, dst)
+            out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")
+
+    export.__doc__ = doc
+    return export
+
+
+export_completion = export_command("completion", """Write an inference-only copy of a training checkpoint (no
+    optimiser, scheduler or RNG state): the file to ship or to pass to `run-nbv --ckpt`.""")

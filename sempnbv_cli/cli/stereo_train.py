@@ -10,11 +10,21 @@ import typer
 from sempnbv_cli.cli.common import (
     ConfigOpt,
     SetOpt,
-    console,
-    out_console,
-    progress_bar,
-    training_progress,
     user_errors,
+)
+from sempnbv_cli.cli.completion import (
+    DeviceOpt,
+    LrOpt,
+    OutHelp,
+    ResumeOpt,
+    SeedOpt,
+    ThreadsOpt,
+    end_round,
+    export_command,
+    run_evaluation,
+    run_flags,
+    run_training,
+    validation_events,
 )
 from sempnbv_cli.config import load_stage_config
 from sempnbv_cli.config.stereo import StereoTrainConfig
@@ -23,31 +33,25 @@ from sempnbv_cli.errors import InputError
 SECTION = "stereo_train"
 SGBM_SECTION = "sgbm"
 
-DeviceOpt = Annotated[str, typer.Option(help="Torch device: cpu or cuda.")]
-ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (config: threads).")]
-
 
 def _train_hook(bar):
     """Rich progress for training events (see sempnbv_cli.training.stereo.Progress)."""
     tasks: dict[str, int] = {}
 
     def hook(event: str, **info) -> None:
+        if validation_events(bar, tasks, event, info):
+            return
         if event == "start":
             tasks["train"] = bar.add_task("training", total=info["steps"], completed=info["done"])
         elif event == "step":
             bar.update(tasks["train"], advance=1,
                        description=f"training loss {info['loss']:.3f} EPE {info['epe_px']:.2f} px")
-        elif event == "val_start":
-            tasks["val"] = bar.add_task("  validation", total=info["pairs"])
-        elif event == "val_step":
-            bar.advance(tasks["val"])
         elif event == "val_end":
-            if "val" in tasks:
-                bar.remove_task(tasks.pop("val"))
             m = info["metrics"]
             val = f", val EPE {m['val_epe_px']:.3f} px, Bad-2 {m['val_bad_2.0']:.1f} %" if "val_epe_px" in m else ""
-            bar.console.print(f"step {m['step']}: loss {m['train_loss']:.3f}, train EPE {m['train_epe_px']:.3f} px, "
-                              f"lr {m['lr']:.2e}, {m['s_per_step']:.2f} s/step{val}", highlight=False)
+            end_round(bar, tasks, f"step {m['step']}: loss {m['train_loss']:.3f}, train EPE "
+                                  f"{m['train_epe_px']:.3f} px, lr {m['lr']:.2e}, {m['s_per_step']:.2f} s/step{val}",
+                      keep="train")
     return hook
 
 
@@ -56,19 +60,19 @@ def train_stereo(
     data: Annotated[Path, typer.Option(help="stereo.h5 from gen-dataset (plants or --kind stereo-generic).")],
     model: Annotated[str | None, typer.Option(help="Model config: tiny (CPU, 2.1 M parameters) or paper "
                                                    "(Selective-IGEV-shaped, 13.1 M) (config: model).")] = None,
-    out: Annotated[Path, typer.Option(help="Run folder: best.pt, last.pt, history.json, manifest.")] = Path(
-        "runs/stereo"),
+    out: Annotated[Path, typer.Option(help=OutHelp)] = Path("runs/stereo"),
     config: ConfigOpt = None,
     set_: SetOpt = None,
     steps: Annotated[int | None, typer.Option(help="Optimiser steps in total (config: steps).")] = None,
     batch_size: Annotated[int | None, typer.Option(help="Crops per step (config: batch_size).")] = None,
-    lr: Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed (config: seed).")] = None,
+    lr: LrOpt = None,
+    seed: SeedOpt = None,
     threads: ThreadsOpt = None,
-    device: DeviceOpt = "cpu",
-    resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")] = False,
+    device: DeviceOpt = None,
+    resume: ResumeOpt = False,
     init_from: Annotated[Path | None, typer.Option(
-        help="Initial weights: another stereo checkpoint (e.g. trained on the generic set).")] = None,
+        help="Initial weights: another stereo checkpoint (e.g. trained on the generic set) "
+             "(config: init_from).")] = None,
     stop_after: Annotated[int | None, typer.Option(
         help="Stop after this many steps in this call (continue later with --resume).")] = None,
 ) -> None:
@@ -77,22 +81,13 @@ def train_stereo(
     `torchrun --nproc_per_node N` the N processes share each step's batch (--batch-size stays the global
     batch); rank 0 writes the run folder."""
     with user_errors(ctx):
-        if model is not None and model not in ("tiny", "paper"):
-            raise InputError(f"--model {model!r}: expected tiny or paper")
         flags = {"model": model, "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed,
-                 "threads": threads}
+                 "threads": threads} | run_flags(device, init_from)
         cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, flags)
-        from sempnbv_cli.training.stereo import train_stereo as run
+        from sempnbv_cli.training.stereo import train_stereo
 
-        with training_progress() as bar:
-            res = run(cfg, data, out, device=device, resume=resume, init_from=init_from, stop_after=stop_after,
-                      progress=None if bar is None else _train_hook(bar))
-        if bar is None:    # another rank under torchrun: rank 0 reports
-            return
-        if res.best is not None and res.best_value is not None:
-            out_console.print(f"best: {res.best} ({res.best_metric} {res.best_value:.4f} at step {res.best_step})")
-        out_console.print(f"last: {res.last} (step {res.steps}/{cfg.steps})")
-        out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
+        run_training(train_stereo, cfg, data, out, resume, stop_after, _train_hook,
+                     lambda res: f"step {res.steps}/{cfg.steps}")
 
 
 def _labelled(values: list[str] | None) -> dict[str, Path]:
@@ -123,54 +118,24 @@ def eval_stereo(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     threads: ThreadsOpt = None,
-    device: DeviceOpt = "cpu",
+    device: DeviceOpt = None,
 ) -> None:
     """Evaluate stereo checkpoints and SGBM like the paper's Table II: Bad 0.5 / 2 / 4 / 5 (%) and EPE (px) per
     image, averaged, on all valid pixels and on plant pixels, beside the paper's values."""
     with user_errors(ctx):
         if split not in ("train", "val", "test"):
             raise InputError(f"--split {split!r}: expected train, val or test")
-        cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, {"threads": threads})
+        cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, {"threads": threads, "device": device})
         from sempnbv_cli.models.stereo.sgbm import SGBMConfig
 
         sgbm_cfg = load_stage_config(SGBMConfig, SGBM_SECTION, config, set_)
         checkpoints = _labelled(ckpt)
-        from sempnbv_cli.io.manifest import RunRecord
-        from sempnbv_cli.training.stereo_eval import evaluate_stereo, write_table
+        from sempnbv_cli.training.stereo_eval import run_eval_stereo
 
-        record = RunRecord(out, "stereo_eval", {SECTION: cfg, SGBM_SECTION: sgbm_cfg}, cfg.seed)
-        for p in [data, *checkpoints.values()]:
-            record.add_input(p)
-        with progress_bar() as bar:
-            task = bar.add_task(f"evaluating {split}", total=None)
-
-            def hook(event: str, **info) -> None:
-                if event == "start":
-                    bar.update(task, total=info["total"])
-                elif event == "pair":
-                    bar.advance(task)
-
-            result = evaluate_stereo(data, checkpoints, sgbm=sgbm, sgbm_config=sgbm_cfg, split=split,
-                                     max_pairs=max_pairs, device=device, threads=cfg.threads,
-                                     iters=iters or cfg.valid_iters, progress=hook)
-        js, md = write_table(result, out)
-        record.add_output(js)
-        record.add_output(md)
-        record.finish(pairs=result["pairs"], rows={k: {s: v[s] for s in ("all", "plant")}
-                                                   for k, v in result["rows"].items()})
-        console.print(md.read_text(encoding="utf-8"), markup=False, highlight=False, soft_wrap=True)
-        out_console.print(f"table: {md}; json: {js}")
+        run_evaluation(run_eval_stereo, cfg, sgbm_cfg, data, out, checkpoints, sgbm=sgbm, split=split,
+                       max_pairs=max_pairs, iters=iters)
 
 
-def export_stereo(
-    ctx: typer.Context,
-    src: Annotated[Path, typer.Argument(help="Training checkpoint (best.pt or last.pt).")],
-    dst: Annotated[Path, typer.Argument(help="Inference checkpoint to write, e.g. data/models/stereo_tiny.pt.")],
-) -> None:
-    """Write an inference-only copy of a stereo training checkpoint (no optimiser or scheduler state): the file
-    to ship or to pass to `stereo predict --ckpt` and `run-nbv --depth net --stereo-ckpt`."""
-    with user_errors(ctx):
-        from sempnbv_cli.models.stereo.checkpoint import export_weights
-
-        path = export_weights(src, dst)
-        out_console.print(f"exported: {path} ({path.stat().st_size / 1e6:.1f} MB)")
+export_stereo = export_command("stereo", """Write an inference-only copy of a stereo training checkpoint (no
+    optimiser or scheduler state): the file to ship or to pass to `stereo predict --ckpt` and
+    `run-nbv --depth net --stereo-ckpt`.""")

@@ -1,5 +1,6 @@
 """Typed per-stage configs, safe YAML loading and `--set` overrides."""
 
+from sempnbv_cli.config.completion_train import CompletionTrainConfig
 from sempnbv_cli.config.loader import load_stage_config, parse_set, read_yaml
 from sempnbv_cli.config.models import (
     PAIR_CLASSES,
@@ -14,7 +15,6 @@ from sempnbv_cli.config.models import (
     StereoRecipe,
     result_dump,
 )
-from sempnbv_cli.config.training import CompletionTrainConfig
 
 __all__ = [
     "PAIR_CLASSES", "RUN_FIELDS", "CompletionRecipe", "CompletionTrainConfig", "DatasetConfig", "ExecutorFields",

@@ -1,5 +1,8 @@
-"""Training and evaluation of both networks: the completion and stereo training stages, their schedules,
-multi-process (DDP) plumbing and shared helpers, and the evaluations behind the paper's Table I
-(`evaluate`, eval-completion) and Table II (`stereo_eval`, eval-stereo), plus the completion figure. The
-checkpoint formats live with the models (`sempnbv_cli.models`).
+"""The training stages of both networks and their evaluations.
+
+`run` (the training-run scaffold: folder and resume checks, init-from, best/last, history, run record),
+`completion` (train-completion), `stereo` (train-stereo), `evaluate` (eval-completion: the paper's Table I),
+`stereo_eval` (eval-stereo: Table II), `export` (export-completion / export-stereo), `distributed` (torchrun),
+`schedules`, `figures`, `common`. Each stage's entry writes its own run record; the checkpoint format lives in
+`sempnbv_cli.models.checkpoint`. See docs/completion.md and docs/stereo.md.
 """
