@@ -48,8 +48,6 @@ class PlannerOptions(_Strict):
     clearance_m: float = Field(0.03, ge=0.0, le=0.3, description="rich candidates: the camera keeps this distance "
                                "from every observed and predicted plant point and the neighbours' observed points "
                                "(oracle:rich: from the true meshes)")
-    sim_scale: int = Field(4, ge=1, le=16, description="sim planner: the simulated capture's image is the camera's "
-                           "resolution divided by this")
     sim_voxel_m: float = Field(0.004, gt=0.0, le=0.02, description="sim planner: voxel of the occupancy map, the "
                                "occluders and the missing-surface targets")
     sim_organ_weight: float = Field(1.0, ge=0.0, le=4.0, description="sim planner: organ weight exponent; a "

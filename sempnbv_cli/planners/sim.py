@@ -10,10 +10,11 @@ Per call (docs/planners.md, "SimNBV"):
    `candidate_radii_m`, looking at the plant point (`planners.candidates.rich_candidates`). A pose is
    admissible when the camera is above the pot and keeps `clearance_m` from every observed and predicted
    point and from the neighbours' observed points, and (checked in rank order) the arm reaches it.
-3. Simulated capture. The observed, predicted and target voxels are projected into each candidate's image at
-   the camera's resolution ÷ `sim_scale` with a z-buffer (`geometry.zbuffer`): a target counts when it is the
-   front surface of its pixel, inside the image and the depth range. Its gain is weighted by the pixel density
-   it would get at the full resolution, (2 mm · f / z)² · |cos incidence| capped at 1, by its organ's weight
+3. Simulated capture. Each target is projected into each candidate's image at the camera's resolution
+   (`geometry.projection`): it counts when it falls inside the image and the depth range and the ray from the
+   camera reaches it before any observed or predicted voxel (exact ray casting against the voxels as cubes,
+   the volumetric planner's map, so that scoring and carving agree). Its gain is weighted by the pixel density
+   it would get, (2 mm · f / z)² · |cos incidence| capped at 1, by its organ's weight
    (rarer organs weigh more, `sim_organ_weight`; `sim:whole` weighs every organ alike) and predicted targets
    by `sim_predicted_weight`.
 4. The best admissible candidate wins. Stopping rule: when the best predicted gain is below `sim_stop_gain` of
@@ -29,8 +30,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from sempnbv_cli.config.nbv import PlannerOptions
+from sempnbv_cli.geometry.projection import project, world_to_camera
 from sempnbv_cli.geometry.voxels import pack_voxel_indices, unique_voxel_keys, unpack_voxel_keys
-from sempnbv_cli.geometry.zbuffer import project, world_to_camera
 from sempnbv_cli.planners.base import PlanContext, PlanResult
 from sempnbv_cli.planners.candidates import RichCandidates, clearance_ok, rich_candidates
 from sempnbv_cli.planners.prediction import completion_input, predict_complete, predicted_new_points

@@ -108,3 +108,26 @@ def test_a_plant_the_top_down_view_cannot_see_is_an_error_naming_it():
     assert vis.counts[vis.top_index] == 0 and vis.counts.sum() > 0
     with pytest.raises(InputError, match="plant synthetic#0: the top-down view"):
         _run(cfg, geom, camera, gt, vis, ScriptedPlanner([vis.poses[3], vis.poses[4]]))
+
+
+def test_sim_with_the_true_surface_is_deterministic_and_stops_by_its_rule():
+    from sempnbv_cli.config.nbv import PlannerOptions
+    from sempnbv_cli.episodes.episode import TIMING_COLUMNS
+    from sempnbv_cli.planners import make_planner
+    from sempnbv_cli.planners.completers import TruthCompleter, make_completer
+
+    cfg = tiny_config(views=4, arm=ArmConfig(check_reachability=False))
+    geom, camera, gt, vis = _setup(cfg)
+    truth = make_completer("truth", None, "cpu", 1, gt)
+    assert isinstance(truth, TruthCompleter)
+    runs = [run_episode(cfg, TARGET, geom, parse_planner_spec("sim/truth"), 0, vis, camera, completer=truth,
+                        planner=make_planner("sim/truth", cfg.options), gt=gt) for _ in range(2)]
+    strip = [[{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in res.rows] for res in runs]
+    assert strip[0] == strip[1] and len(runs[0].rows) == 4
+    assert runs[0].rows[0]["planner"] == "sim/truth"
+    assert runs[0].rows[-1]["coverage_2mm"] > runs[0].rows[0]["coverage_2mm"]
+    assert all(0.0 <= r["precision_2mm"] <= 1.0 for r in runs[0].rows)
+    stop_cfg = cfg.model_copy(update={"stop_early": True, "options": PlannerOptions(sim_stop_gain=1.0)})
+    res = run_episode(stop_cfg, TARGET, geom, parse_planner_spec("sim/truth"), 0, vis, camera, completer=truth,
+                      planner=make_planner("sim/truth", stop_cfg.options), gt=gt)
+    assert len(res.rows) == 2 and res.rows[-1]["stop"] is True

@@ -1,0 +1,97 @@
+"""SimNBV (planners/sim.py), the rich candidates with clearance, and the completion stand-ins."""
+
+import numpy as np
+import pytest
+
+from sempnbv_cli.config.nbv import PlannerOptions
+from sempnbv_cli.geometry.types import LabeledPoints
+from sempnbv_cli.planners.base import PlanContext
+from sempnbv_cli.planners.candidates import clearance_ok, rich_candidates, view_directions
+from sempnbv_cli.planners.completers import ObservedCompleter, TruthCompleter, make_completer
+from sempnbv_cli.planners.sim import SimNBVPlanner, organ_weights
+from sempnbv_cli.sensors.intrinsics import rpi_cam3_wide
+from sempnbv_cli.sensors.samplers import top_down_pose
+from tests.planners.synth_planning import CENTRE, FakeCompleter, fibonacci_sphere
+
+
+def test_rich_candidates_sit_at_their_radius_and_look_at_their_aim():
+    aims = np.array([CENTRE, CENTRE + [0.02, 0.0, -0.03]])
+    c = rich_candidates(aims, [0.40, 0.25])
+    assert len(c) == 2 * 2 * 81 and len(view_directions()) == 81
+    dist = np.linalg.norm(c.eyes_xyz - aims[c.aim_of], axis=1)
+    np.testing.assert_allclose(dist, c.radius_m, atol=1e-12)
+    to_aim = (aims[c.aim_of] - c.eyes_xyz) / dist[:, None]
+    np.testing.assert_allclose(np.einsum("kj,kj->k", c.T_world_cam[:, :3, 2], to_aim), 1.0, atol=1e-9)
+    assert set(np.round(c.radius_m, 2)) == {0.40, 0.25}
+
+
+def test_clearance_against_brute_force():
+    rng = np.random.default_rng(0)
+    eyes, obstacles = rng.uniform(-0.2, 0.2, (300, 3)), rng.uniform(-0.2, 0.2, (200, 3))
+    brute = np.linalg.norm(eyes[:, None] - obstacles[None], axis=2).min(axis=1) >= 0.03
+    np.testing.assert_array_equal(clearance_ok(eyes, obstacles, 0.03), brute)
+    assert clearance_ok(eyes, np.zeros((0, 3)), 0.03).all()
+
+
+def _context(observed_xyz, obstacles_xyz, reachable=lambda T: True, completer=None):
+    n = len(observed_xyz)
+    return PlanContext(step=1, n_views=8, centre_world=CENTRE.copy(), radius_m=0.40,
+                       observed=LabeledPoints(observed_xyz, np.full(n, 2, np.uint8), np.ones(n, np.uint16)),
+                       captured_T_world_cam=top_down_pose(CENTRE, 0.40)[None], is_reachable=reachable,
+                       rng=np.random.default_rng(0), options=PlannerOptions(), completer=completer,
+                       intrinsics=rpi_cam3_wide(320, 180), obstacles_xyz=obstacles_xyz)
+
+
+def test_sim_never_chooses_a_pose_that_violates_the_clearance():
+    top_half = fibonacci_sphere(3000, 0.08)
+    observed = top_half[top_half[:, 2] > CENTRE[2]]                 # the top-down view saw the upper half
+    rng = np.random.default_rng(1)
+    # a neighbour's leaves fill the space around the plant on the +x side, where the best views would be
+    obstacles = rng.uniform([0.05, -0.45, 0.0], [0.6, 0.45, 0.8], (20000, 3))
+    planner = SimNBVPlanner(None, PlannerOptions())
+    res = planner.plan(_context(observed, obstacles, completer=FakeCompleter(fibonacci_sphere(2000, 0.08))))
+    assert res.T_world_cam is not None
+    eye = res.T_world_cam[:3, 3]
+    everything = np.vstack([observed, obstacles])
+    assert np.linalg.norm(everything - eye, axis=1).min() >= PlannerOptions().clearance_m
+    assert res.info["n_blocked"] > 0 and res.info["predicted_gain"] > 0
+    assert eye[2] > observed[:, 2].min()                            # above the pot
+    # the view looks at the unseen lower half: its camera is below the observed cap's centre
+    assert res.T_world_cam[2, 2] > -0.99
+
+
+def test_sim_returns_none_when_every_candidate_is_blocked_or_unreachable():
+    observed = fibonacci_sphere(800, 0.08)
+    planner = SimNBVPlanner(None, PlannerOptions())
+    res = planner.plan(_context(observed, np.zeros((0, 3)), reachable=lambda T: False))
+    assert res.T_world_cam is None and res.info["n_tried"] == res.info["n_admissible"]
+
+
+def test_organ_weights_favour_rare_organs_and_whole_weighs_all_alike():
+    sem = np.array([1] * 10 + [2] * 90)
+    w = organ_weights(sem, 1.0)
+    assert w[1] > 1.0 > w[2] and w[1] == pytest.approx(min(4.0, 1 / (2 * 0.1)))
+    assert organ_weights(sem, 0.0) == {1: 1.0, 2: 1.0}
+    assert SimNBVPlanner("whole").name == "sim:whole"
+    with pytest.raises(ValueError):
+        SimNBVPlanner("stem")
+
+
+def test_truth_completer_hands_over_the_true_surface_and_only_the_input_organs():
+    rng = np.random.default_rng(2)
+    xyz = rng.uniform(0, 0.1, (50000, 3))
+    sem = np.where(xyz[:, 0] < 0.02, 1, 2).astype(np.uint8)
+    surface = LabeledPoints(xyz, sem, np.ones(len(xyz), np.uint16))
+    truth = TruthCompleter(surface)
+    whole = truth.predict(xyz[::50])
+    assert len(whole) == 16384
+    # every returned point is one of the true surface samples, nothing else
+    rows = {tuple(p) for p in xyz.astype(np.float32).tolist()}
+    assert all(tuple(p) in rows for p in whole.tolist())
+    stem_only = truth.predict(xyz[sem == 1][:200])
+    assert len(stem_only) and np.all(stem_only[:, 0] < 0.02)
+    assert isinstance(make_completer("truth", None, "cpu", 1, surface), TruthCompleter)
+    obs = ObservedCompleter().predict(xyz[:10])
+    np.testing.assert_array_equal(obs, xyz[:10].astype(np.float32))
+    with pytest.raises(ValueError, match="surface"):
+        make_completer("truth", None, "cpu", 1, None)
