@@ -1,5 +1,8 @@
 """Ground-truth greedy oracle (docs/planners.md, oracle): the upper anchor of the planner comparison.
 
+`oracle:rich` scores SimNBV's rich candidates instead (3 distances × the grid directions), with the same
+clearance rule taken against the true plant meshes, so that the distance-choosing planner has a fair anchor.
+
 Candidates: the 80 poses of the paper's even-space grid, the top-down view and
 `options.oracle_extra_candidates` random hemisphere poses (drawn once per episode), all looking at the
 plant centre, minus those the arm cannot reach. Each candidate c is probed once per episode with
@@ -18,16 +21,18 @@ import numpy as np
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.voxels import unique_voxel_keys
 from sempnbv_cli.planners.base import PlanContext, PlanResult
+from sempnbv_cli.planners.candidates import rich_candidates
 from sempnbv_cli.planners.even import GRID_SIZE, paper_grid_poses
 from sempnbv_cli.planners.random_views import random_hemisphere_poses
+from sempnbv_cli.planners.whole import min_camera_z
 from sempnbv_cli.sensors.samplers import top_down_pose
 
 DEFAULT_VOXEL_M = 0.002
 
 
 def _parse_voxel_m(arg: str | None) -> float:
-    """Oracle spec argument: the scoring voxel in mm ('2', '5mm'); default 2 mm."""
-    if arg in (None, ""):
+    """Oracle spec argument: the scoring voxel in mm ('2', '5mm'); default 2 mm ('rich' selects the candidates)."""
+    if arg in (None, "", "rich"):
         return DEFAULT_VOXEL_M
     try:
         mm = float(arg.removesuffix("mm"))
@@ -49,6 +54,17 @@ def oracle_candidates(centre_world: np.ndarray, radius_m: float, rng: np.random.
     return np.concatenate(poses), labels
 
 
+def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """SimNBV's candidate set (every direction × `candidate_radii_m`, looking at the plant point), its labels,
+    and which are admissible: above the lowest observed point and `clearance_m` from the true plant surfaces."""
+    cands = rich_candidates(np.asarray(ctx.centre_world, np.float64)[None], options.candidate_radii_m)
+    if ctx.true_clearance_m is None:
+        raise ValueError("oracle:rich needs ctx.true_clearance_m (the true meshes' distance)")
+    clear = np.asarray(ctx.true_clearance_m(cands.eyes_xyz)) >= options.clearance_m
+    high = cands.eyes_xyz[:, 2] > min_camera_z(ctx.observed.xyz)
+    return cands.T_world_cam, [cands.label(i) for i in range(len(cands))], clear & high
+
+
 class OraclePlanner:
     """Greedy ground-truth coverage over a dense candidate set (spec `oracle`, or `oracle:5` for 5 mm voxels)."""
 
@@ -58,7 +74,11 @@ class OraclePlanner:
     def __init__(self, arg: str | None = None, options: PlannerOptions | None = None) -> None:
         self.voxel_m = _parse_voxel_m(arg)
         self.options = options or PlannerOptions()
-        self.name = "oracle" if self.voxel_m == DEFAULT_VOXEL_M else f"oracle:{round(self.voxel_m * 1000, 3):g}"
+        #: `oracle:rich`: the rich candidates of distance and direction (as SimNBV), with the clearance taken
+        #: against the true plant meshes
+        self.rich = arg == "rich"
+        self.name = ("oracle:rich" if self.rich else "oracle" if self.voxel_m == DEFAULT_VOXEL_M
+                     else f"oracle:{round(self.voxel_m * 1000, 3):g}")
         #: the candidate set (K,4,4), labels and reachability (K,) bool, fixed at the first plan of the episode
         self.poses: np.ndarray | None = None
         self.labels: list[str] = []
@@ -71,9 +91,13 @@ class OraclePlanner:
     def _ensure_candidates(self, ctx: PlanContext) -> None:
         if self.poses is not None:
             return
-        self.poses, self.labels = oracle_candidates(ctx.centre_world, ctx.radius_m, ctx.rng,
-                                                      self.options.oracle_extra_candidates)
-        self.reachable = np.array([bool(ctx.is_reachable(T)) for T in self.poses])
+        if self.rich:
+            self.poses, self.labels, admissible = rich_oracle_candidates(ctx, self.options)
+        else:
+            self.poses, self.labels = oracle_candidates(ctx.centre_world, ctx.radius_m, ctx.rng,
+                                                          self.options.oracle_extra_candidates)
+            admissible = np.ones(len(self.poses), bool)
+        self.reachable = np.array([bool(ok and ctx.is_reachable(T)) for T, ok in zip(self.poses, admissible)])
 
     def capture_keys(self, i: int, ctx: PlanContext) -> np.ndarray:
         """Voxel keys of what candidate i would capture (cached per episode)."""

@@ -95,3 +95,28 @@ def test_truth_completer_hands_over_the_true_surface_and_only_the_input_organs()
     np.testing.assert_array_equal(obs, xyz[:10].astype(np.float32))
     with pytest.raises(ValueError, match="surface"):
         make_completer("truth", None, "cpu", 1, None)
+
+
+def test_rich_oracle_scores_only_poses_clear_of_the_true_plant():
+    from sempnbv_cli.planners.oracle import OraclePlanner
+
+    sphere = fibonacci_sphere(4000, 0.08)
+    observed = sphere[sphere[:, 2] > CENTRE[2] + 0.04]
+    # a true neighbour leaf 1 cm from one candidate camera: the oracle must keep 3 cm from it
+    wall = rich_candidates(CENTRE[None], [0.40, 0.30, 0.25]).eyes_xyz[100] + [0.01, 0.0, 0.0]
+
+    def clearance(eyes):
+        return np.minimum(np.linalg.norm(eyes - CENTRE, axis=1) - 0.08, np.linalg.norm(eyes - wall, axis=1))
+
+    def capture(T):        # the true surface points facing the camera
+        eye = T[:3, 3]
+        return sphere[np.einsum("nj,nj->n", sphere - CENTRE, eye - sphere) > 0]
+
+    ctx = _context(observed, np.zeros((0, 3)))
+    ctx.simulate_capture, ctx.true_clearance_m = capture, clearance
+    oracle = OraclePlanner("rich", PlannerOptions())
+    res = oracle.plan(ctx)
+    assert oracle.name == "oracle:rich" and len(oracle.poses) == 3 * 81
+    blocked = clearance(oracle.poses[:, :3, 3]) < 0.03
+    assert blocked.any() and not oracle.reachable[blocked].any()
+    assert clearance(res.T_world_cam[:3, 3][None])[0] >= 0.03
