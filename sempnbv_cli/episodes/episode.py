@@ -252,7 +252,7 @@ def _step_row(target: TargetPlant, label: str, seed: int, step: int, T: np.ndarr
 def summarise(rows: list[dict[str, Any]], wall_s: float) -> dict[str, Any]:
     """One episodes.csv row: identity, final metrics, totals (modelled system time labelled as such)."""
     last = rows[-1]
-    metric_keys = [k for k in last if k.startswith(("observed_", "coverage_"))]
+    metric_keys = [k for k in last if k.startswith(("observed_", "coverage_", "precision_", "fscore_"))]
     eff_keys = [k for k in last if k.startswith("efficiency_")]
     out: dict[str, Any] = {k: last[k] for k in ("plant", "species", "planner", "seed")}
     out["views"] = len(rows)

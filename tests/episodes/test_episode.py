@@ -127,6 +127,8 @@ def test_sim_with_the_true_surface_is_deterministic_and_stops_by_its_rule():
     assert runs[0].rows[0]["planner"] == "sim/truth"
     assert runs[0].rows[-1]["coverage_2mm"] > runs[0].rows[0]["coverage_2mm"]
     assert all(0.0 <= r["precision_2mm"] <= 1.0 for r in runs[0].rows)
+    last = runs[0].rows[-1]
+    assert all(runs[0].summary[k] == last[k] for k in ("precision_2mm", "fscore_5mm", "coverage_leaf_2mm"))
     stop_cfg = cfg.model_copy(update={"stop_early": True, "options": PlannerOptions(sim_stop_gain=1.0)})
     res = run_episode(stop_cfg, TARGET, geom, parse_planner_spec("sim/truth"), 0, vis, camera, completer=truth,
                       planner=make_planner("sim/truth", stop_cfg.options), gt=gt)
