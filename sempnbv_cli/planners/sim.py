@@ -35,7 +35,7 @@ from sempnbv_cli.geometry.voxels import pack_voxel_indices, unique_voxel_keys, u
 from sempnbv_cli.planners.base import PlanContext, PlanResult
 from sempnbv_cli.planners.candidates import RichCandidates, clearance_ok, rich_candidates
 from sempnbv_cli.planners.prediction import completion_input, predict_complete, predicted_new_points
-from sempnbv_cli.planners.volumetric import OccupancyMap, rear_side_voxels
+from sempnbv_cli.planners.volumetric import OccupancyMap
 from sempnbv_cli.planners.whole import min_camera_z
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
 
@@ -47,6 +47,9 @@ ORGAN_WEIGHT_RANGE = (0.25, 4.0)
 NORMAL_NEIGHBOURS = 10
 #: Depth range of the simulated capture (m), as the sensor's truncation.
 NEAR_M, FAR_M = 0.05, 1.5
+#: Two-stage scoring: every candidate on this many targets, then the best SIM_REFINED on `sim_max_targets`.
+SIM_COARSE_TARGETS = 800
+SIM_REFINED = 24
 
 
 @dataclass
@@ -87,13 +90,41 @@ def voxel_normals(centres_xyz: np.ndarray) -> np.ndarray:
     return vecs[:, :, 0]
 
 
-def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, organ_exponent: float) -> Targets:
+class FreeSpace:
+    """The shell voxels that a captured camera's ray has reached (seen free), kept over an episode's calls so
+    that each call casts rays only for new shell voxels and from new cameras. Free space is taken as
+    monotone: a voxel once seen free stays free (a later observation behind it does not undo the ray)."""
+
+    def __init__(self) -> None:
+        self.free_keys = np.zeros(0, np.int64)
+        self.tested_keys = np.zeros(0, np.int64)
+        self.n_cameras = 0
+
+    def frontier(self, omap: OccupancyMap, cams_xyz: np.ndarray) -> np.ndarray:
+        """Unknown shell voxels (R,3) int64 of `omap` given every captured camera (C,3) m (cams only grow)."""
+        shell = omap.shell_ijk()
+        keys = pack_voxel_indices(shell)
+        open_ = ~np.isin(keys, self.free_keys, assume_unique=True)
+        old = open_ & np.isin(keys, self.tested_keys, assume_unique=True)
+        new = open_ & ~old
+        free = np.zeros(len(keys), bool)
+        if len(cams_xyz) > self.n_cameras and old.any():
+            free[old] = omap.reaches(cams_xyz[self.n_cameras:], omap.centres_m(shell[old])).any(axis=0)
+        if new.any() and len(cams_xyz):
+            free[new] = omap.reaches(cams_xyz, omap.centres_m(shell[new])).any(axis=0)
+        self.free_keys = np.union1d(self.free_keys, keys[free])
+        self.tested_keys, self.n_cameras = keys, len(cams_xyz)
+        return shell[open_ & ~free]
+
+
+def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, organ_exponent: float,
+                 free_space: FreeSpace | None = None) -> Targets:
     """The unknown frontier and the predicted-missing voxels of `ctx.observed`, weighted and with normals."""
     v = options.sim_voxel_m
     obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
     omap = OccupancyMap(obs, v)
     cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)[:, :3, 3]
-    frontier = rear_side_voxels(omap, cams)
+    frontier = (free_space or FreeSpace()).frontier(omap, cams)
     pred = np.zeros((0, 3), np.int64)
     if len(pn_xyz):
         keys = unique_voxel_keys(pn_xyz, v)
@@ -124,13 +155,27 @@ def subsample(n: int, m: int) -> np.ndarray:
     return np.arange(n) if n <= m else np.linspace(0, n - 1, m).round().astype(np.int64)
 
 
-def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, options: PlannerOptions
+def ranked_gains(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, options: PlannerOptions
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Candidates best first (K,) int and their gains (K,): every candidate scored on `SIM_COARSE_TARGETS`
+    targets, then the best `SIM_REFINED` again on up to `sim_max_targets` (their order comes first)."""
+    coarse = simulated_gain(cands, targets, intr, min(SIM_COARSE_TARGETS, options.sim_max_targets))
+    order = np.argsort(-coarse, kind="stable")
+    top = order[:SIM_REFINED]
+    fine = simulated_gain(cands.subset(np.isin(np.arange(len(cands)), top)), targets, intr, options.sim_max_targets)
+    gain = coarse.copy()
+    gain[np.sort(top)] = fine
+    return np.concatenate([np.sort(top)[np.argsort(-fine, kind="stable")], order[SIM_REFINED:]]), gain
+
+
+def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, max_targets: int
                    ) -> np.ndarray:
     """Predicted gain (K,) of each candidate: the weighted targets its simulated capture sees (inside the image
-    and the depth range, no observed or predicted voxel on the way), at the pixel density it would give them."""
+    and the depth range, no observed or predicted voxel on the way), at the pixel density it would give them;
+    scored on an even subsample of at most `max_targets` targets, scaled back to all of them."""
     if len(cands) == 0 or len(targets.xyz) == 0:
         return np.zeros(len(cands))
-    pick = subsample(len(targets.xyz), options.sim_max_targets)
+    pick = subsample(len(targets.xyz), max_targets)
     t_xyz, t_w, t_n = targets.xyz[pick], targets.weight[pick], targets.normal[pick]
     pix, depth = project(world_to_camera(t_xyz, cands.T_world_cam), intr.K, intr.width_px, intr.height_px,
                          NEAR_M, FAR_M)
@@ -156,6 +201,7 @@ class SimNBVPlanner:
         self.options = options or PlannerOptions()
         self.whole = arg == "whole"
         self.name = "sim:whole" if self.whole else "sim"
+        self.free_space = FreeSpace()
 
     def candidates(self, ctx: PlanContext, targets: Targets) -> tuple[RichCandidates, dict]:
         """The admissible rich candidates (above the pot, clear of the plant and the neighbours)."""
@@ -181,12 +227,11 @@ class SimNBVPlanner:
                 pn = predicted_new_points(pred, inp, self.options.pn_margin_m, self.options.pn_voxel_m)
         t1 = time.perf_counter()
         exponent = 0.0 if self.whole else self.options.sim_organ_weight
-        targets = find_targets(ctx, pn, self.options, exponent)
+        targets = find_targets(ctx, pn, self.options, exponent, self.free_space)
         cands, info = self.candidates(ctx, targets)
         t2 = time.perf_counter()
-        gain = simulated_gain(cands, targets, ctx.intrinsics, self.options)
+        order, gain = ranked_gains(cands, targets, ctx.intrinsics, self.options)
         t3 = time.perf_counter()
-        order = np.argsort(-gain, kind="stable")
         chosen, n_tried = None, 0
         for i in order:
             n_tried += 1

@@ -120,3 +120,18 @@ def test_rich_oracle_scores_only_poses_clear_of_the_true_plant():
     blocked = clearance(oracle.poses[:, :3, 3]) < 0.03
     assert blocked.any() and not oracle.reachable[blocked].any()
     assert clearance(res.T_world_cam[:3, 3][None])[0] >= 0.03
+
+
+def test_incremental_free_space_matches_the_volumetric_carving():
+    from sempnbv_cli.planners.sim import FreeSpace
+    from sempnbv_cli.planners.volumetric import OccupancyMap, rear_side_voxels
+
+    sphere = fibonacci_sphere(3000, 0.08)
+    omap = OccupancyMap(sphere[sphere[:, 2] > CENTRE[2] - 0.03], 0.004)
+    cams = np.array([CENTRE + [0, 0, 0.4], CENTRE + [0.4, 0, 0.05], CENTRE + [0, -0.4, 0.0]])
+    memo = FreeSpace()
+    first = memo.frontier(omap, cams[:1])
+    np.testing.assert_array_equal(first, rear_side_voxels(omap, cams[:1]))
+    both = memo.frontier(omap, cams)          # the old shell only against the new cameras
+    np.testing.assert_array_equal(both, rear_side_voxels(omap, cams))
+    assert len(both) < len(first)
