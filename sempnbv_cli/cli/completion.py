@@ -16,19 +16,23 @@ from sempnbv_cli.cli.common import (
     training_progress,
     user_errors,
 )
-from sempnbv_cli.config import CompletionTrainConfig, load_stage_config
+from sempnbv_cli.cli.flags import ConfigFlags, Flag, Overrides, config_command
+from sempnbv_cli.config import CompletionTrainConfig
 from sempnbv_cli.errors import InputError
 
 SECTION = "completion_train"
 CLASSES = ("whole", "leaf", "stem", "flower")
 
-DeviceOpt = Annotated[str | None, typer.Option(help="Torch device: cpu or cuda (config: device, default cpu).")]
-ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (config: threads, default 1).")]
 # options both training commands share
 OutHelp = "Run folder: best.pt, last.pt, history.json, resolved_config.yaml, manifest.json."
-LrOpt = Annotated[float | None, typer.Option(help="Peak learning rate (config: lr).")]
-SeedOpt = Annotated[int | None, typer.Option(help="Seed (config: seed).")]
 ResumeOpt = Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last.pt.")]
+#: the config flags of both training commands, after each one's model and length flags
+RUN_FLAGS = (Flag("batch_size"), Flag("lr"), Flag("seed"), Flag("threads"), Flag("device"),
+             Flag("init_from", metavar="PATH"))
+TRAIN_FLAGS = ConfigFlags(CompletionTrainConfig, SECTION, Flag("model"), Flag("epochs"), *RUN_FLAGS,
+                          Flag("classes", note="repeatable; one class: an individual model"))
+EVAL_FLAGS = ConfigFlags(CompletionTrainConfig, SECTION, Flag("threads"), Flag("device"),
+                         Flag("seed", note="in evaluation, of the input upsampling"))
 
 
 def validation_events(bar, tasks: dict[str, int], event: str, info: dict) -> bool:
@@ -48,11 +52,6 @@ def end_round(bar, tasks: dict[str, int], line: str, keep: str | None = None) ->
     for k in [k for k in ("train", "val") if k in tasks and k != keep]:
         bar.remove_task(tasks.pop(k))
     bar.console.print(line, highlight=False)
-
-
-def run_flags(device: str | None, init_from: Path | None) -> dict:
-    """The run-level config fields given as options (None: the config's)."""
-    return {"device": device, "init_from": str(init_from) if init_from is not None else None}
 
 
 def run_training(train, cfg, data: Path, out: Path, resume: bool, stop_after: int | None, make_hook,
@@ -101,26 +100,14 @@ def _train_hook(bar):
     return hook
 
 
-def train_completion(
+def _train_completion(
     ctx: typer.Context,
     data: Annotated[Path, typer.Option(help="completion.h5 from gen-dataset.")],
-    model: Annotated[str | None, typer.Option(help="Model config: tiny (CPU, ≈1.8 M parameters) or paper "
-                                                   "(AdaPoinTr PCN, 32.5 M) (config: model).")] = None,
     out: Annotated[Path, typer.Option(help=OutHelp)] = Path("runs/completion"),
     config: ConfigOpt = None,
     set_: SetOpt = None,
-    epochs: Annotated[int | None, typer.Option(help="Epochs in total (config: epochs).")] = None,
-    batch_size: Annotated[int | None, typer.Option(help="Pairs per step (config: batch_size).")] = None,
-    lr: LrOpt = None,
-    seed: SeedOpt = None,
-    threads: ThreadsOpt = None,
-    classes: Annotated[list[str] | None, typer.Option(
-        "--classes", help="Train on this pair class only, repeatable (an individual model) (config: classes).")] = None,
-    device: DeviceOpt = None,
+    overrides: Overrides | None = None,
     resume: ResumeOpt = False,
-    init_from: Annotated[Path | None, typer.Option(
-        help="Initial weights: a sempnbv checkpoint or an official AdaPoinTr .pth ({'base_model': ...}) "
-             "(config: init_from).")] = None,
     stop_after: Annotated[int | None, typer.Option(
         help="Stop after this many epochs in this call (continue later with --resume).")] = None,
 ) -> None:
@@ -128,13 +115,14 @@ def train_completion(
     last.pt). Killed runs continue with --resume. Under `torchrun --nproc_per_node N` the N processes share
     each step's batch (--batch-size stays the global batch); rank 0 writes the run folder."""
     with user_errors(ctx):
-        flags = {"model": model, "epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed,
-                 "threads": threads, "classes": tuple(classes) if classes else None} | run_flags(device, init_from)
-        cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_, flags)
+        cfg = TRAIN_FLAGS.load(config, set_, overrides or {})
         from sempnbv_cli.training.completion import train_completion
 
         run_training(train_completion, cfg, data, out, resume, stop_after, _train_hook,
                      lambda res: f"epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps")
+
+
+train_completion = config_command(_train_completion, TRAIN_FLAGS)
 
 
 def pair_hook(bar, split: str):
@@ -171,7 +159,7 @@ def _individual(values: list[str] | None) -> dict[str, Path]:
     return out
 
 
-def eval_completion(
+def _eval_completion(
     ctx: typer.Context,
     data: Annotated[Path, typer.Option(help="completion.h5 from gen-dataset.")],
     ckpt: Annotated[Path | None, typer.Option(help="Combined model checkpoint (best.pt), evaluated on every "
@@ -183,9 +171,7 @@ def eval_completion(
     split: Annotated[str, typer.Option(help="Split to evaluate: test, val or train.")] = "test",
     config: ConfigOpt = None,
     set_: SetOpt = None,
-    threads: ThreadsOpt = None,
-    seed: Annotated[int | None, typer.Option(help="Seed of the input upsampling (config: seed).")] = None,
-    device: DeviceOpt = None,
+    overrides: Overrides | None = None,
     max_pairs: Annotated[int | None, typer.Option(help="Evaluate at most this many pairs per class.")] = None,
     baseline: Annotated[bool, typer.Option(help="Also evaluate the trivial baseline (input upsampled).")] = True,
     figure: Annotated[bool, typer.Option(help="Also draw predictions.png: input, prediction and ground truth of "
@@ -196,13 +182,15 @@ def eval_completion(
     with user_errors(ctx):
         if split not in ("train", "val", "test"):
             raise InputError(f"--split {split!r}: expected train, val or test")
-        cfg = load_stage_config(CompletionTrainConfig, SECTION, config, set_,
-                                {"threads": threads, "seed": seed, "device": device})
+        cfg = EVAL_FLAGS.load(config, set_, overrides or {})
         per_class = _individual(individual)
         from sempnbv_cli.training.evaluate import run_eval_completion
 
         run_evaluation(run_eval_completion, cfg, data, out, ckpt, per_class, split=split, max_pairs=max_pairs,
                        baseline=baseline, figure=figure)
+
+
+eval_completion = config_command(_eval_completion, EVAL_FLAGS)
 
 
 SrcArg = Annotated[Path, typer.Argument(help="Training checkpoint (best.pt or last.pt).")]

@@ -13,25 +13,24 @@ from sempnbv_cli.cli.common import (
     user_errors,
 )
 from sempnbv_cli.cli.completion import (
-    DeviceOpt,
-    LrOpt,
+    RUN_FLAGS,
     OutHelp,
     ResumeOpt,
-    SeedOpt,
-    ThreadsOpt,
     end_round,
     export_command,
     run_evaluation,
-    run_flags,
     run_training,
     validation_events,
 )
+from sempnbv_cli.cli.flags import ConfigFlags, Flag, Overrides, config_command
 from sempnbv_cli.config import load_stage_config
 from sempnbv_cli.config.stereo import StereoTrainConfig
 from sempnbv_cli.errors import InputError
 
 SECTION = "stereo_train"
 SGBM_SECTION = "sgbm"
+TRAIN_FLAGS = ConfigFlags(StereoTrainConfig, SECTION, Flag("model"), Flag("steps"), *RUN_FLAGS)
+EVAL_FLAGS = ConfigFlags(StereoTrainConfig, SECTION, Flag("threads"), Flag("device"))
 
 
 def _train_hook(bar):
@@ -55,24 +54,14 @@ def _train_hook(bar):
     return hook
 
 
-def train_stereo(
+def _train_stereo(
     ctx: typer.Context,
     data: Annotated[Path, typer.Option(help="stereo.h5 from gen-dataset (plants or --kind stereo-generic).")],
-    model: Annotated[str | None, typer.Option(help="Model config: tiny (CPU, 2.1 M parameters) or paper "
-                                                   "(Selective-IGEV-shaped, 13.1 M) (config: model).")] = None,
     out: Annotated[Path, typer.Option(help=OutHelp)] = Path("runs/stereo"),
     config: ConfigOpt = None,
     set_: SetOpt = None,
-    steps: Annotated[int | None, typer.Option(help="Optimiser steps in total (config: steps).")] = None,
-    batch_size: Annotated[int | None, typer.Option(help="Crops per step (config: batch_size).")] = None,
-    lr: LrOpt = None,
-    seed: SeedOpt = None,
-    threads: ThreadsOpt = None,
-    device: DeviceOpt = None,
+    overrides: Overrides | None = None,
     resume: ResumeOpt = False,
-    init_from: Annotated[Path | None, typer.Option(
-        help="Initial weights: another stereo checkpoint (e.g. trained on the generic set) "
-             "(config: init_from).")] = None,
     stop_after: Annotated[int | None, typer.Option(
         help="Stop after this many steps in this call (continue later with --resume).")] = None,
 ) -> None:
@@ -81,13 +70,14 @@ def train_stereo(
     `torchrun --nproc_per_node N` the N processes share each step's batch (--batch-size stays the global
     batch); rank 0 writes the run folder."""
     with user_errors(ctx):
-        flags = {"model": model, "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed,
-                 "threads": threads} | run_flags(device, init_from)
-        cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, flags)
+        cfg = TRAIN_FLAGS.load(config, set_, overrides or {})
         from sempnbv_cli.training.stereo import train_stereo
 
         run_training(train_stereo, cfg, data, out, resume, stop_after, _train_hook,
                      lambda res: f"step {res.steps}/{cfg.steps}")
+
+
+train_stereo = config_command(_train_stereo, TRAIN_FLAGS)
 
 
 def _labelled(values: list[str] | None) -> dict[str, Path]:
@@ -104,7 +94,7 @@ def _labelled(values: list[str] | None) -> dict[str, Path]:
     return out
 
 
-def eval_stereo(
+def _eval_stereo(
     ctx: typer.Context,
     data: Annotated[Path, typer.Option(help="The plant stereo.h5 (its test split is evaluated).")],
     ckpt: Annotated[list[str] | None, typer.Option(
@@ -117,15 +107,14 @@ def eval_stereo(
                                                           "model's).")] = None,
     config: ConfigOpt = None,
     set_: SetOpt = None,
-    threads: ThreadsOpt = None,
-    device: DeviceOpt = None,
+    overrides: Overrides | None = None,
 ) -> None:
     """Evaluate stereo checkpoints and SGBM like the paper's Table II: Bad 0.5 / 2 / 4 / 5 (%) and EPE (px) per
     image, averaged, on all valid pixels and on plant pixels, beside the paper's values."""
     with user_errors(ctx):
         if split not in ("train", "val", "test"):
             raise InputError(f"--split {split!r}: expected train, val or test")
-        cfg = load_stage_config(StereoTrainConfig, SECTION, config, set_, {"threads": threads, "device": device})
+        cfg = EVAL_FLAGS.load(config, set_, overrides or {})
         from sempnbv_cli.models.stereo.sgbm import SGBMConfig
 
         sgbm_cfg = load_stage_config(SGBMConfig, SGBM_SECTION, config, set_)
@@ -134,6 +123,9 @@ def eval_stereo(
 
         run_evaluation(run_eval_stereo, cfg, sgbm_cfg, data, out, checkpoints, sgbm=sgbm, split=split,
                        max_pairs=max_pairs, iters=iters)
+
+
+eval_stereo = config_command(_eval_stereo, EVAL_FLAGS)
 
 
 export_stereo = export_command("stereo", """Write an inference-only copy of a stereo training checkpoint (no

@@ -5,20 +5,21 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
+
+from sempnbv_cli.config.train_common import TrainRunFields
 
 PairClass = Literal["whole", "stem", "leaf", "flower"]
 
 
-class CompletionTrainConfig(BaseModel):
+class CompletionTrainConfig(TrainRunFields):
     """AdaPoinTr training and evaluation: model size, optimisation, schedule, validation, threads, data.
 
     Defaults suit a short CPU run of the `tiny` model (cosine with warm-up, a higher LR than the paper's);
     the paper's PCN settings are `model: paper, epochs: 600, batch_size: 16, lr: 1e-4, schedule: pointr`."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    model: Literal["tiny", "paper"] = Field("tiny", description="completion model config (COMPLETION_CONFIGS)")
+    model: Literal["tiny", "paper"] = Field("tiny", description="completion model config (COMPLETION_CONFIGS): "
+                                            "tiny (CPU, ≈1.8 M parameters) or paper (AdaPoinTr PCN, 32.5 M)")
     epochs: int = Field(5, ge=1, le=100000, description="epochs in total (a resumed run continues to this)")
     batch_size: int = Field(8, ge=1, le=1024, description="pairs per optimisation step")
     lr: float = Field(5e-4, gt=0, le=1.0, description="peak learning rate of AdamW")
@@ -31,10 +32,7 @@ class CompletionTrainConfig(BaseModel):
     clip_grad_norm: float = Field(10.0, ge=0, description="gradient-norm clip; 0 disables clipping")
     val_every: int = Field(1, ge=1, description="validate (val CD-l1 of the dense output) every k epochs and last")
     val_max_pairs: int | None = Field(None, ge=1, description="validate on k val pairs, evenly spread (speed)")
-    threads: int = Field(1, ge=1, le=256, description="torch CPU threads (1 is fastest on shared cores)")
-    workers: int = Field(0, ge=0, le=64, description="DataLoader worker processes (0: load in the main process)")
     seed: int = Field(0, ge=0, description="seed of model init, data order, partial choice, mirroring, jitter")
-    device: str = Field("cpu", description="torch device: cpu or cuda[:k] (under torchrun cuda means cuda:LOCAL_RANK)")
     init_from: str | None = Field(None, description="initial weights: a sempnbv completion checkpoint or an official "
                                   "AdaPoinTr .pth ({'base_model': ...}); not read when resuming. null: random init")
     chamfer_subsample: int | None = Field(

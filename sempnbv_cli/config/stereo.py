@@ -4,19 +4,20 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
+
+from sempnbv_cli.config.train_common import TrainRunFields
 
 
-class StereoTrainConfig(BaseModel):
+class StereoTrainConfig(TrainRunFields):
     """IGEV-family training and evaluation: model size, optimisation (AdamW + OneCycle as upstream), crops,
     augmentation, validation, threads.
 
     Defaults suit a short CPU run of the `tiny` model; the paper's fine-tuning protocol is `model: paper,
     steps: 6000, batch_size: 40, lr: 3e-4, weight_decay: 1e-5` from a SceneFlow-trained checkpoint."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    model: Literal["tiny", "paper"] = Field("tiny", description="stereo model config (STEREO_CONFIGS)")
+    model: Literal["tiny", "paper"] = Field("tiny", description="stereo model config (STEREO_CONFIGS): "
+                                            "tiny (CPU, 2.1 M parameters) or paper (Selective-IGEV-shaped, 13.1 M)")
     steps: int = Field(1000, ge=1, le=10_000_000, description="optimiser steps in total")
     batch_size: int = Field(2, ge=1, le=1024, description="crops per optimisation step")
     lr: float = Field(2e-4, gt=0, le=1.0, description="peak (OneCycle max) learning rate of AdamW")
@@ -45,10 +46,7 @@ class StereoTrainConfig(BaseModel):
     val_pairs: int = Field(16, ge=0, le=100_000, description="validation pairs: the file's val split if it has "
                            "one, else held out from train by whole scenes; 0: no validation")
     save_every: int = Field(100, ge=1, description="write last.pt every k steps (and at every validation)")
-    threads: int = Field(1, ge=1, le=256, description="torch CPU threads")
-    workers: int = Field(0, ge=0, le=64, description="DataLoader worker processes (0: load in the main process)")
     seed: int = Field(0, ge=0, description="seed of model init, data order, crops and augmentation")
-    device: str = Field("cpu", description="torch device: cpu or cuda[:k] (under torchrun cuda means cuda:LOCAL_RANK)")
     init_from: str | None = Field(None, description="initial weights: another stereo checkpoint (fine-tuning, e.g. "
                                   "generic → plants); not read when resuming. null: random init")
 

@@ -8,6 +8,8 @@ import yaml
 from typer.testing import CliRunner
 
 from sempnbv_cli.cli.app import app
+from sempnbv_cli.config.completion_train import CompletionTrainConfig
+from sempnbv_cli.config.stereo import StereoTrainConfig
 from sempnbv_cli.io.hdf5 import STEREO, H5Writer
 
 runner = CliRunner()
@@ -53,6 +55,28 @@ def config(tmp_path_factory):
 def test_help_lists_the_stereo_training_commands():
     res = runner.invoke(app, ["--help"])
     assert res.exit_code == 0 and "train-stereo" in res.output and "eval-stereo" in res.output
+
+
+@pytest.mark.parametrize(("command", "model", "field"), [
+    ("train-completion", CompletionTrainConfig, "batch_size"), ("train-stereo", StereoTrainConfig, "batch_size"),
+    ("train-stereo", StereoTrainConfig, "init_from")])
+def test_training_help_shows_the_config_field(command, model, field):
+    """The help of a config flag is the pydantic Field's description with its config key and default."""
+    res = runner.invoke(app, [command, "--help"], env={"COLUMNS": "400", "NO_COLOR": "1"})
+    assert res.exit_code == 0, res.output
+    info = model.model_fields[field]
+    section = "completion_train" if model is CompletionTrainConfig else "stereo_train"
+    default = "none" if info.default is None else str(info.default)
+    assert info.description[1:] in res.output
+    assert f"config: {section}.{field}, default {default}" in res.output
+
+
+@pytest.mark.parametrize("command", ["train-completion", "train-stereo"])
+def test_training_flag_value_is_checked_by_the_config(command, tmp_path):
+    res = runner.invoke(app, [command, "--data", str(tmp_path / "missing.h5"), "--model", "huge",
+                              "--out", str(tmp_path / "run")])
+    assert res.exit_code == 2 and "--model" in res.output and "tiny" in res.output
+    assert not (tmp_path / "run").exists()
 
 
 def test_train_then_eval_writes_table2(data, config, tmp_path):
