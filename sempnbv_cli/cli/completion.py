@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 from typing import Annotated
 
@@ -30,7 +31,7 @@ ResumeOpt = Annotated[bool, typer.Option("--resume", help="Continue the run in -
 RUN_FLAGS = (Flag("batch_size"), Flag("lr"), Flag("seed"), Flag("threads"), Flag("device"),
              Flag("init_from", metavar="PATH"))
 TRAIN_FLAGS = ConfigFlags(CompletionTrainConfig, SECTION, Flag("model"), Flag("epochs"), *RUN_FLAGS,
-                          Flag("classes", note="repeatable; one class: an individual model"))
+                          Flag("classes", note="repeatable"))
 EVAL_FLAGS = ConfigFlags(CompletionTrainConfig, SECTION, Flag("threads"), Flag("device"),
                          Flag("seed", note="in evaluation, of the input upsampling"))
 
@@ -69,6 +70,28 @@ def run_training(train, cfg, data: Path, out: Path, resume: bool, stop_after: in
     out_console.print(f"history: {res.out_dir / 'history.json'}; manifest: {res.out_dir / 'manifest.json'}")
 
 
+def training_command(flags: ConfigFlags, stage: str, make_hook, position, *, data_help: str, out: Path, unit: str,
+                     doc: str):
+    """A train-<network> command: the config from `flags`, then the training function `stage` (a dotted name,
+    imported when the command runs) under `run_training`; `position(res, cfg)` says where last.pt stands."""
+
+    def train(ctx: typer.Context, data: Path, out: Path = out, config: ConfigOpt = None, set_: SetOpt = None,
+              overrides: Overrides | None = None, resume: ResumeOpt = False, stop_after: int | None = None) -> None:
+        with user_errors(ctx):
+            cfg = flags.load(config, set_, overrides or {})
+            module, _, name = stage.rpartition(".")
+            run_training(getattr(importlib.import_module(module), name), cfg, data, out, resume, stop_after,
+                         make_hook, lambda res: position(res, cfg))
+
+    train.__doc__ = doc
+    train.__annotations__ |= {    # the per-network help (set here: the string annotations above read globals)
+        "data": Annotated[Path, typer.Option(help=data_help)],
+        "out": Annotated[Path, typer.Option(help=OutHelp)],
+        "stop_after": Annotated[int | None, typer.Option(
+            help=f"Stop after this many {unit} in this call (continue later with --resume).")]}
+    return config_command(train, flags)
+
+
 def run_evaluation(evaluate, *args, split: str, **kwargs) -> None:
     """Call the evaluation stage `evaluate` with a progress bar, print its Markdown table and where its outputs
     went."""
@@ -100,29 +123,13 @@ def _train_hook(bar):
     return hook
 
 
-def _train_completion(
-    ctx: typer.Context,
-    data: Annotated[Path, typer.Option(help="completion.h5 from gen-dataset.")],
-    out: Annotated[Path, typer.Option(help=OutHelp)] = Path("runs/completion"),
-    config: ConfigOpt = None,
-    set_: SetOpt = None,
-    overrides: Overrides | None = None,
-    resume: ResumeOpt = False,
-    stop_after: Annotated[int | None, typer.Option(
-        help="Stop after this many epochs in this call (continue later with --resume).")] = None,
-) -> None:
-    """Train the AdaPoinTr completion model (PoinTr loss, AdamW, LR schedule, validation CD-l1, best.pt and
+train_completion = training_command(
+    TRAIN_FLAGS, "sempnbv_cli.training.completion.train_completion", _train_hook,
+    lambda res, cfg: f"epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps",
+    data_help="completion.h5 from gen-dataset.", out=Path("runs/completion"), unit="epochs",
+    doc="""Train the AdaPoinTr completion model (PoinTr loss, AdamW, LR schedule, validation CD-l1, best.pt and
     last.pt). Killed runs continue with --resume. Under `torchrun --nproc_per_node N` the N processes share
-    each step's batch (--batch-size stays the global batch); rank 0 writes the run folder."""
-    with user_errors(ctx):
-        cfg = TRAIN_FLAGS.load(config, set_, overrides or {})
-        from sempnbv_cli.training.completion import train_completion
-
-        run_training(train_completion, cfg, data, out, resume, stop_after, _train_hook,
-                     lambda res: f"epoch {res.epochs_done}/{cfg.epochs}, {res.steps} steps")
-
-
-train_completion = config_command(_train_completion, TRAIN_FLAGS)
+    each step's batch (--batch-size stays the global batch); rank 0 writes the run folder.""")
 
 
 def pair_hook(bar, split: str):

@@ -14,12 +14,10 @@ from sempnbv_cli.cli.common import (
 )
 from sempnbv_cli.cli.completion import (
     RUN_FLAGS,
-    OutHelp,
-    ResumeOpt,
     end_round,
     export_command,
     run_evaluation,
-    run_training,
+    training_command,
     validation_events,
 )
 from sempnbv_cli.cli.flags import ConfigFlags, Flag, Overrides, config_command
@@ -54,30 +52,14 @@ def _train_hook(bar):
     return hook
 
 
-def _train_stereo(
-    ctx: typer.Context,
-    data: Annotated[Path, typer.Option(help="stereo.h5 from gen-dataset (plants or --kind stereo-generic).")],
-    out: Annotated[Path, typer.Option(help=OutHelp)] = Path("runs/stereo"),
-    config: ConfigOpt = None,
-    set_: SetOpt = None,
-    overrides: Overrides | None = None,
-    resume: ResumeOpt = False,
-    stop_after: Annotated[int | None, typer.Option(
-        help="Stop after this many steps in this call (continue later with --resume).")] = None,
-) -> None:
-    """Train the stereo network (sequence loss, AdamW, OneCycle, crops and photometric jitter, validation EPE,
+train_stereo = training_command(
+    TRAIN_FLAGS, "sempnbv_cli.training.stereo.train_stereo", _train_hook,
+    lambda res, cfg: f"step {res.steps}/{cfg.steps}",
+    data_help="stereo.h5 from gen-dataset (plants or --kind stereo-generic).", out=Path("runs/stereo"), unit="steps",
+    doc="""Train the stereo network (sequence loss, AdamW, OneCycle, crops and photometric jitter, validation EPE,
     best.pt and last.pt). Killed runs continue with --resume; fine-tune with --init-from. Under
     `torchrun --nproc_per_node N` the N processes share each step's batch (--batch-size stays the global
-    batch); rank 0 writes the run folder."""
-    with user_errors(ctx):
-        cfg = TRAIN_FLAGS.load(config, set_, overrides or {})
-        from sempnbv_cli.training.stereo import train_stereo
-
-        run_training(train_stereo, cfg, data, out, resume, stop_after, _train_hook,
-                     lambda res: f"step {res.steps}/{cfg.steps}")
-
-
-train_stereo = config_command(_train_stereo, TRAIN_FLAGS)
+    batch); rank 0 writes the run folder.""")
 
 
 def _labelled(values: list[str] | None) -> dict[str, Path]:
