@@ -111,14 +111,24 @@ def view_directions() -> np.ndarray:
 
 
 def rich_candidates(aims_xyz: np.ndarray, radii_m: tuple[float, ...] | list[float]) -> RichCandidates:
-    """Every direction × radius × aim (aims (A,3) m, first the plant point), radius-major within each aim."""
+    """Every direction × radius × aim (aims (A,3) m, first the plant point), radius-major within each aim. The
+    poses at one radius around an aim are bit-identical to the paper's grid and top-down view there
+    (`hemisphere_grid`, `top_down_pose`), so renders cached for those poses are shared."""
     aims = np.asarray(aims_xyz, np.float64).reshape(-1, 3)
-    dirs = view_directions()
     radii = np.asarray(list(radii_m), np.float64)
-    a, r, d = np.meshgrid(np.arange(len(aims)), np.arange(len(radii)), np.arange(len(dirs)), indexing="ij")
-    a, r, d = a.ravel(), r.ravel(), d.ravel()
-    eyes = aims[a] + radii[r][:, None] * dirs[d]
-    return RichCandidates(look_at_batch(eyes, aims[a]), eyes, aims, a, radii[r], d)
+    n_dir = len(view_directions())
+    eyes, T, a, r = [], [], [], []
+    for ai, aim in enumerate(aims):
+        for ri, radius in enumerate(radii):
+            grid = hemisphere_grid(aim, float(radius))[0]
+            e = np.vstack([grid, aim + [0.0, 0.0, float(radius)]])
+            eyes.append(e)
+            T.append(look_at_batch(e, aim))
+            a.append(np.full(n_dir, ai))
+            r.append(np.full(n_dir, ri))
+    r = np.concatenate(r)
+    return RichCandidates(np.concatenate(T), np.concatenate(eyes), aims, np.concatenate(a), radii[r],
+                          np.tile(np.arange(n_dir), len(aims) * len(radii)))
 
 
 def clearance_ok(eyes_xyz: np.ndarray, obstacles_xyz: np.ndarray, clearance_m: float) -> np.ndarray:

@@ -135,3 +135,12 @@ def test_incremental_free_space_matches_the_volumetric_carving():
     both = memo.frontier(omap, cams)          # the old shell only against the new cameras
     np.testing.assert_array_equal(both, rear_side_voxels(omap, cams))
     assert len(both) < len(first)
+
+
+def test_rich_candidates_at_the_grid_radius_are_the_grid_poses_bit_for_bit():
+    from sempnbv_cli.planners.even import paper_grid_poses
+
+    c = rich_candidates(CENTRE[None], [0.30, 0.40])
+    at40 = c.T_world_cam[c.radius_m == 0.40]
+    np.testing.assert_array_equal(at40[:80], paper_grid_poses(CENTRE, 0.40))
+    np.testing.assert_array_equal(at40[80], top_down_pose(CENTRE, 0.40))
