@@ -28,6 +28,7 @@ from sempnbv_cli.geometry.types import LabeledMesh
 from sempnbv_cli.io.atomic import atomic_path
 from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.io.ply import write_labeled_ply
+from sempnbv_cli.plants.foreign import FOREIGN_SPLIT, export_foreign
 from sempnbv_cli.plants.imports import import_plant, list_imported, load_imported
 from sempnbv_cli.plants.library import (
     TEST_VARIANT,
@@ -187,3 +188,26 @@ def import_cmd(
         h, w = mesh.height_width_m()
         out_console.print(f"imported {name}: {mesh.n_faces:,} triangles, {h * 100:.1f} × {w * 100:.1f} cm, "
                           f"faces {mesh.label_face_counts()} → {path}")
+
+
+@app.command()
+def foreign(
+    ctx: typer.Context,
+    out: Annotated[Path, typer.Option(help="Folder to write <name>.ply into, one per foreign plant.")],
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+) -> None:
+    """Export the 4 foreign plants (kinds outside the library: sunflower, sedge tuft, echeveria, twining vine)
+    as labelled PLY for `sempnbv run-nbv --plants DIR/*.ply`; plants.library_seed seeds them."""
+    with user_errors(ctx):
+        cfg = load_stage_config(PlantsConfig, "plants", config, set_)
+        record = RunRecord(out, "plants", cfg, cfg.library_seed)
+        record.accept()
+        paths = export_foreign(out, cfg.library_seed)
+        for p in paths:
+            record.add_output(p)
+        record.finish(split=FOREIGN_SPLIT, plants=[p.stem for p in paths])
+        for p in paths:
+            mesh = load_imported(p)
+            h, w = mesh.height_width_m()
+            out_console.print(f"{p.stem} ({mesh.n_faces:,} triangles, {h * 100:.0f} × {w * 100:.0f} cm): {p}")
