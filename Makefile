@@ -22,7 +22,7 @@ STEREO_MODEL ?= data/models/stereo_tiny.pt
 SCALE ?= cpu
 REPRODUCE_OUT ?= runs/reproduce-$(SCALE)
 
-.PHONY: setup demo test test-all bench lint clean train-default train-default-stereo reproduce-paper
+.PHONY: setup demo test test-all bench lint clean train-default train-default-stereo reproduce-paper eval-planning
 
 setup: $(STAMP)
 
@@ -43,11 +43,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e ".[dev,pyrender,dask]"
 	@touch $(STAMP)
 
-# The main job: even-space (3, 8 and 20 images), WholeNBV and SemP-NBV with 8 images on the 12 test plants of
-# the built-in test scene (GT depth, shipped completion model), then the report (with the shipped models' Table I
-# and Table II).
+# The main job: even-space (8 and 20 images), the volumetric planner, WholeNBV, SemP-NBV and SimNBV with 8 images
+# on the 12 test plants of the built-in test scene (GT depth, shipped completion model, 1280 × 720), then the
+# report (with the shipped models' Table I and Table II).
 demo: setup
-	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --planner even:38,even:11,even:4,whole,semp \
+	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --planner even:11,even:4,volumetric,whole,semp,sim \
 		--out $(DEMO_OUT)/nbv
 	$(BIN)/sempnbv report $(DEMO_OUT)/nbv data/models/completion_tiny_eval data/models/stereo_tiny_eval \
 		--out $(DEMO_OUT)/report
@@ -102,6 +102,13 @@ train-default-stereo: setup
 # II → NBV episodes of every planner and ablation, GT and stereo depth → `sempnbv report`. Rerun to resume.
 reproduce-paper: setup
 	SCALE=$(SCALE) OUT=$(REPRODUCE_OUT) BIN=$(BIN) bash tools/reproduce_paper.sh
+
+# The planning evaluation (tools/eval_planning.sh): 12 test plants × 3 seeds at 1280 × 720 and the 4 plants of
+# kinds the library does not contain, every planner and ablation, then `sempnbv compare`. Rerun to resume.
+# RESULTS=docs/results/planning writes the committed results page.
+eval-planning: setup
+	SCALE=$(SCALE) OUT=$(if $(OUT),$(OUT),runs/eval-planning-$(SCALE)) BIN=$(BIN) $(if $(RESULTS),RESULTS=$(RESULTS)) \
+		bash tools/eval_planning.sh
 
 lint: setup
 	$(BIN)/ruff check sempnbv_cli tests bench tools

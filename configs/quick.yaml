@@ -46,15 +46,17 @@ completion_train:
   seed: 0
   chamfer_subsample: null
 nbv:
-  # `make demo` (even:11, whole and semp on the 12 test plants, one seed) takes ≈ 7–11 CPU-minutes, ≈ 4–6 min
-  # on 2 free cores (bench/results/nbv.json: per plant ≈ 4 s set-up + 1 s even-8 + 18 s WholeNBV-8 + 31 s
-  # SemP-NBV-8): 480 × 270 like the quick dataset (same field of view), ground truth at 2 points/mm².
+  # The camera's real 1280 × 720 mode (same field of view as the quick dataset's 480 × 270, fx = 0.42636·W): at
+  # 480 px a 2 mm voxel is about one pixel at 0.40 m, so coverage at 2 mm measured pixel sampling. 480 × 270:
+  # --set nbv.width_px=480 --set nbv.height_px=270; the paper's camera: --set nbv.camera=authors-ue5
+  # --set nbv.width_px=640 --set nbv.height_px=480. Ground truth at 2 points/mm². Rendering dominates the time
+  # (≈ 0.2–0.4 s per 1280 × 720 view on one core, 81 of them per plant for the visibility pass).
   # More seeds: --seeds N (each re-rolls the target's yaw and its neighbours) multiplies the time by N.
-  planners: [even:11, whole, semp]
+  planners: [even:11, volumetric, sim]
   views: 8
   seeds: 1
-  width_px: 480
-  height_px: 270
+  width_px: 1280
+  height_px: 720
   gt_points_per_m2: 2.0e6
   threads: 1
 stereo_generic:

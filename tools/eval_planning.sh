@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# `make eval-planning [SCALE=cpu|ci] [OUT=DIR]`: the planning evaluation, from runs to the committed results page.
+#   1. the 12 test plants of the built-in test scene × 3 seeds, GT depth, the shipped completion model, at the
+#      camera's 1280 × 720 mode (configs/quick.yaml): even-space with 3, 5, 8, 12 and 20 images, volumetric,
+#      WholeNBV, SemP-NBV, SimNBV (organ-aware and whole-plant, with the model, the true surface and no
+#      completion), the grid oracle and the rich oracle, 12 views each;
+#   2. the 4 plants of kinds the library does not contain (`plants foreign`), isolated, × 3 seeds: even-8,
+#      volumetric and SimNBV;
+#   3. `sempnbv compare` of each → $RESULTS/test/ and $RESULTS/foreign/ (report.md + PNG).
+# Every run resumes: rerun after a crash. SCALE=ci: 2 plants, 1 seed, configs/ci.yaml (seconds; CI runs it).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+SCALE=${SCALE:-cpu}
+BIN=${BIN:-.venv/bin}
+SEMPNBV="$BIN/sempnbv"
+PLANNERS=even:38,even:16,even:11,even:7,even:4,volumetric,whole,semp,sim,sim:whole,sim/truth,sim/none,oracle,oracle:rich
+FOREIGN_PLANNERS=even:11,volumetric,sim
+case "$SCALE" in
+  ci) CONFIG=configs/ci.yaml; SEEDS=1; ONLY=(--species B,IC); VIEWS=4 ;;
+  cpu) CONFIG=configs/quick.yaml; SEEDS=3; ONLY=(); VIEWS=12 ;;
+  *) echo "eval-planning: SCALE=$SCALE: expected cpu or ci" >&2; exit 2 ;;
+esac
+R=${OUT:-runs/eval-planning-$SCALE}
+RESULTS=${RESULTS:-$R/results}
+log() { printf '\n== eval-planning (%s) %s: %s\n' "$SCALE" "$(date +%H:%M:%S)" "$*"; }
+
+log "test plants × $SEEDS seeds → $R/test"
+"$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${ONLY[@]}" --seeds "$SEEDS" --views "$VIEWS" \
+  --planner "$PLANNERS" --out "$R/test"
+
+log "plants of kinds the library does not contain → $R/foreign"
+"$SEMPNBV" plants foreign --config "$CONFIG" --out "$R/foreign_plants"
+"$SEMPNBV" run-nbv --config "$CONFIG" --plants "$R"/foreign_plants/*.ply --seeds "$SEEDS" --views "$VIEWS" \
+  --planner "$FOREIGN_PLANNERS" --out "$R/foreign"
+
+log "comparisons → $RESULTS"
+"$SEMPNBV" compare "$R/test" --out "$RESULTS/test"
+"$SEMPNBV" compare "$R/foreign" --out "$RESULTS/foreign"
+log "done: $RESULTS/test/report.md, $RESULTS/foreign/report.md"
