@@ -24,6 +24,7 @@ from sempnbv_cli.io.atomic import write_text
 from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.paper_values import PAPER_EQUIVALENT_VIEWS, PAPER_SYSTEM_S, PAPER_TABLE3, PAPER_TABLE3_MEAN_PCT
 from sempnbv_cli.plants.library import SPECIES
+from sempnbv_cli.reports.budgets import budget_sections
 from sempnbv_cli.reports.nbv_tables import (
     EVEN_8,
     RunTables,
@@ -520,6 +521,7 @@ def nbv_sections(runs: Sequence[str | Path], out: str | Path) -> NBVSections:
                      (lambda: _fig8(d, out, figures), "Fig. 8 needs organ-forced runs (stem, leaf, flower)"),
                      (lambda: _stereo_depth(d), "GT vs stereo depth needs runs with --depth sgbm or net"),
                      (lambda: _oracle(d, out, figures), "the oracle section needs oracle runs or bounds.csv"),
+                     *budget_sections(d, out, figures),
                      (lambda: _planning_time(d, out, figures), "the planning-time breakdown needs planners that "
                                                                "plan (not only even-space)"),
                      (lambda: _system_time(d), "system time needs episodes")):

@@ -9,11 +9,12 @@ from sempnbv_cli.reports.nbv import load_runs, write_report
 
 def test_full_report_numbers(tmp_path):
     a = write_run(tmp_path / "a", ["even:11", "even:4", "even:38", "even:27", "whole", "semp"])
-    b = write_run(tmp_path / "b", ["even:11", "semp:stem", "pred:r100", "oracle", "whole@sgbm"])
+    b = write_run(tmp_path / "b", ["even:11", "semp:stem", "pred:r100", "oracle", "whole@sgbm", "sim", "sim:whole",
+                                   "whole/truth"])
     rep = write_report([a, b], tmp_path / "rep")
     md = rep.markdown.read_text()
     assert [p.name for p in rep.figures] == ["fig6_even_space.png", "fig7_radius.png", "fig8_organs.png",
-                                             "oracle_bounds.png", "planning_time.png"]
+                                             "oracle_bounds.png", "budgets.png", "planning_time.png"]
     assert "Omitted" not in md
     # Table III: paired improvements over even-8: whole +10 % (B) and +20 % (T), mean +15 %; semp +20 %, +10 %
     t3 = md.split("## Table III")[1].split("## ")[0]
@@ -54,7 +55,9 @@ def test_sections_without_data_are_left_out_with_a_note(tmp_path):
     md = rep.markdown.read_text()
     assert [p.name for p in rep.figures] == ["planning_time.png"]
     for note in ("Table III needs even:11", "Fig. 6 needs even:n runs", "Fig. 7 needs pred:r* runs",
-                 "Fig. 8 needs organ-forced runs", "oracle section needs oracle runs"):
+                 "Fig. 8 needs organ-forced runs", "oracle section needs oracle runs", "budgets need even-space",
+                 "views to reach even-8 need even:11", "organ-aware vs whole-plant needs", "completion ablation needs",
+                 "stopping-rule section needs"):
         assert note in md
     assert "## Planners" in md and "## System time" in md
     tables = load_runs([a])
@@ -72,7 +75,7 @@ def test_a_truncated_steps_csv_is_a_one_line_error_naming_the_file_and_line(tmp_
 
     from sempnbv_cli.cli.app import app
 
-    run = write_run(tmp_path / "run", ["even:11"])
+    run = write_run(tmp_path / "run", ["even:11"], quality=False)
     steps = run / "steps.csv"
     text = steps.read_text()
     n_lines = text.count("\n")

@@ -23,7 +23,10 @@ runner = CliRunner()
 SHIPPED = Path(__file__).resolve().parents[2] / "data" / "models" / "completion_tiny.pt"
 SECTIONS = ("Table I: point-cloud completion", "Table II: stereo matching", "Planners", "Table III analogue",
             "Fig. 6 analogue", "Fig. 7 analogue", "Fig. 8 analogue", "Ground-truth vs stereo depth",
-            "Oracle and the greedy bound", "Planning time per view", "System time per plant",
+            "Oracle and the greedy bound", "Budgets: coverage after 3, 5, 8 and 12 views",
+            "Views to reach even-space-8's coverage", "Reconstruction quality: precision, recall, F-score and coverage "
+            "per organ", "Organ-aware vs whole-plant planning", "Completion ablation", "Stopping rule",
+            "Planning time per view", "System time per plant",
             "Configurations and provenance")
 
 
@@ -44,7 +47,7 @@ def report_dir(tmp_path_factory):
     stereo = write_stereo(tmp / "stereo.h5", {"train": 2, "test": 2})
     _ok(runner.invoke(app, ["eval-stereo", "--data", str(stereo), "--out", str(tmp / "eval_stereo")]))
     gt = write_run(tmp / "nbv_gt", ["even:11", "even:4", "even:38", "whole", "semp", "semp:stem", "pred:r100",
-                                    "oracle"])
+                                    "oracle", "sim", "sim:whole", "whole/truth"])
     sgbm = write_run(tmp / "nbv_sgbm", ["whole@sgbm"])
     out = tmp / "report"
     _ok(runner.invoke(app, ["report", str(tmp / "eval_completion" / "table1.json"), str(tmp / "eval_stereo"),
