@@ -4,8 +4,9 @@ Reads each run folder's steps.csv, episodes.csv and bounds.csv and writes report
 a summary per planner; the paper's Table III analogue (per species, even-space-8 vs WholeNBV-8 vs SemP-NBV-8);
 Fig. 6 (even-space with 3 … 40 images against the NBV planners at 8, 2 mm and 5 mm, mean and 95 % CI, and the
 per-view efficiency); Fig. 7 (Pred-NBV constant radii against the radius search); Fig. 8 (organ-forced
-variants); the oracle curve with the greedy bounds; the modelled system time beside the paper's; the fused
-clouds. A section without data is left out with a note saying which runs it needs.
+variants); the oracle curve with the greedy bounds; the budget, views-to-even-8, reconstruction-quality,
+organ-aware, completion-ablation and stopping-rule sections (reports/budgets.py); the modelled system time beside
+the paper's; the fused clouds. A section without data is left out with a note saying which runs it needs.
 """
 
 from __future__ import annotations

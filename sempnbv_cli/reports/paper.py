@@ -189,8 +189,8 @@ def build_markdown(items: Sequence[ReportInput], out: str | Path) -> tuple[str, 
         omitted += nbv.omitted
         notes += nbv.notes
     else:
-        omitted.append("Table III, Fig. 6–8, the oracle, stereo-depth, planning-time and system-time sections need "
-                       "NBV run folders (run-nbv)")
+        omitted.append("Table III, Fig. 6–8, the oracle, budget, stereo-depth, planning-time and system-time "
+                       "sections need NBV run folders (run-nbv)")
     sections.append(_provenance(items))
     mach = machine()
     titles = [s.splitlines()[0].removeprefix("## ").strip() for s in sections]
