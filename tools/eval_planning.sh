@@ -2,8 +2,9 @@
 # `make eval-planning [SCALE=cpu|ci] [OUT=DIR]`: the planning evaluation, from runs to the committed results page.
 #   1. the 12 test plants of the built-in test scene × 3 seeds, GT depth, the shipped completion model, at the
 #      camera's 1280 × 720 mode (configs/quick.yaml): even-space with 3, 5, 8, 12 and 20 images, volumetric,
-#      WholeNBV, SemP-NBV, SimNBV (organ-aware and whole-plant, with the model, the true surface and no
-#      completion), the grid oracle and the rich oracle, 12 views each;
+#      WholeNBV, SemP-NBV, SimNBV (organ-aware and whole-plant, with the model and with the true surface) and the
+#      grid oracle, 12 views each; then, on the first seed only (each of its episodes costs minutes of
+#      rendering), the rich oracle and the remaining completion ablations (sim/none, whole/truth, whole/none);
 #   2. the 4 plants of kinds the library does not contain (`plants foreign`), isolated, × 3 seeds: even-8,
 #      volumetric and SimNBV;
 #   3. `sempnbv compare` of each → $RESULTS/test/ and $RESULTS/foreign/ (report.md + PNG).
@@ -14,7 +15,8 @@ cd "$(dirname "$0")/.."
 SCALE=${SCALE:-cpu}
 BIN=${BIN:-.venv/bin}
 SEMPNBV="$BIN/sempnbv"
-PLANNERS=even:38,even:16,even:11,even:7,even:4,volumetric,whole,semp,sim,sim:whole,sim/truth,sim/none,oracle,oracle:rich
+PLANNERS=even:38,even:16,even:11,even:7,even:4,volumetric,whole,semp,sim,sim:whole,sim/truth,oracle
+FIRST_SEED_PLANNERS=oracle:rich,sim/none,whole/truth,whole/none
 FOREIGN_PLANNERS=even:11,volumetric,sim
 case "$SCALE" in
   ci) CONFIG=configs/ci.yaml; SEEDS=1; ONLY=(--species B,IC); VIEWS=4 ;;
@@ -28,13 +30,19 @@ log() { printf '\n== eval-planning (%s) %s: %s\n' "$SCALE" "$(date +%H:%M:%S)" "
 log "test plants × $SEEDS seeds → $R/test"
 "$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${ONLY[@]}" --seeds "$SEEDS" --views "$VIEWS" \
   --planner "$PLANNERS" --out "$R/test"
+log "test plants, first seed: the rich oracle and the other completion ablations → $R/test"
+"$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${ONLY[@]}" --seeds 1 --views "$VIEWS" \
+  --planner "$FIRST_SEED_PLANNERS" --out "$R/test"
 
 log "plants of kinds the library does not contain → $R/foreign"
 "$SEMPNBV" plants foreign --config "$CONFIG" --out "$R/foreign_plants"
-"$SEMPNBV" run-nbv --config "$CONFIG" --plants "$R"/foreign_plants/*.ply --seeds "$SEEDS" --views "$VIEWS" \
+FOREIGN=()
+for ply in "$R"/foreign_plants/*.ply; do FOREIGN+=(--plants "$ply"); done
+"$SEMPNBV" run-nbv --config "$CONFIG" "${FOREIGN[@]}" --seeds "$SEEDS" --views "$VIEWS" \
   --planner "$FOREIGN_PLANNERS" --out "$R/foreign"
 
 log "comparisons → $RESULTS"
+rm -rf "$RESULTS"
 "$SEMPNBV" compare "$R/test" --out "$RESULTS/test"
 "$SEMPNBV" compare "$R/foreign" --out "$RESULTS/foreign"
 log "done: $RESULTS/test/report.md, $RESULTS/foreign/report.md"
