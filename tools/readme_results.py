@@ -49,7 +49,7 @@ def demo_table(run: Path) -> str | None:
         if not eps:
             continue
 
-        def mean(key: str) -> float:
+        def mean(key: str, eps: list[dict] = eps) -> float:
             return statistics.fmean(float(r[key]) for r in eps)
         out.append(f"| {name} | {eps[0]['views']} | {100 * mean('coverage_2mm'):.1f} % | "
                    f"{100 * mean('coverage_5mm'):.1f} % | {100 * mean('precision_2mm'):.1f} % | "
