@@ -57,7 +57,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(Path(__file__).parents[1] / "configs" / "quick.yaml"))
     ap.add_argument("--species", default="", help="comma-separated species (default: all 12 test plants)")
-    ap.add_argument("--planners", default="even:11,random,whole,semp")
+    ap.add_argument("--planners", default="even:11,volumetric,whole,semp,sim")
     ap.add_argument("--ckpt", default=None, help="completion checkpoint (default: the shipped one, if present)")
     ap.add_argument("--random-ckpt", action="store_true", help="time pred/whole/semp with a random-init model")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "nbv.json"))
