@@ -43,11 +43,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e ".[dev,pyrender,dask]"
 	@touch $(STAMP)
 
-# The main job: even-space (8 and 20 images), the volumetric planner, WholeNBV, SemP-NBV and SimNBV with 8 images
-# on the 12 test plants of the built-in test scene (GT depth, shipped completion model, 1280 × 720), then the
-# report (with the shipped models' Table I and Table II).
+# The main job: even-space (8 and 20 images), the volumetric planner, WholeNBV and SimNBV with 8 images on the 12
+# test plants of the built-in test scene (GT depth, shipped completion model, 1280 × 720), then the report (with
+# the shipped models' Table I and Table II). SemP-NBV (the slowest planner) is in make reproduce-paper.
 demo: setup
-	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --planner even:11,even:4,volumetric,whole,semp,sim \
+	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --planner even:11,even:4,volumetric,whole,sim \
 		--out $(DEMO_OUT)/nbv
 	$(BIN)/sempnbv report $(DEMO_OUT)/nbv data/models/completion_tiny_eval data/models/stereo_tiny_eval \
 		--out $(DEMO_OUT)/report

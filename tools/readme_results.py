@@ -22,8 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 #: planner label → (README name, images) for the demo table, in row order.
 DEMO_ROWS = {"even:11": "even-space (`even:11`)", "even:4": "even-space (`even:4`)",
-             "volumetric": "volumetric", "whole": "WholeNBV (`whole`)", "semp": "SemP-NBV (`semp`)",
-             "sim": "SimNBV (`sim`)"}
+             "volumetric": "volumetric", "whole": "WholeNBV (`whole`)", "sim": "SimNBV (`sim`)"}
 
 
 def shown(path: Path) -> str:
