@@ -66,7 +66,7 @@ def sections(report: Path, titles: list[str]) -> list[str]:
     for t in titles:
         for p in parts:
             if p.startswith(f"## {t}"):
-                body = re.sub(r"(?m)^!\[[^\]]*\]\([^)]*\)\n?", "", p)       # figures stay in the report
+                body = re.sub(r"(?m)^!\[[^\]]*\]\([^)]*\)\n+", "", p)       # figures stay in the report
                 out.append("#" + body.strip())
     return out
 

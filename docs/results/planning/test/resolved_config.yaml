@@ -1,0 +1,3 @@
+compare:
+  runs:
+  - runs/eval-planning-cpu/test
