@@ -1,7 +1,7 @@
 """The training-checkpoint format of both networks, parametrised by kind (completion, stereo).
 
-A checkpoint is one dict of plain data and tensors only, so that it loads with `torch.load(...,
-weights_only=True)` (the only way this package loads checkpoints):
+A checkpoint is one dict of plain data and tensors only, so that `models.weights.torch_load` reads it with
+torch.load(weights_only=True), the only way this package loads checkpoints:
 
     format ("sempnbv.<kind>_checkpoint"), format_version, package_version, model_name, model_config (the
     model's config dataclass as plain data, tuples as lists), model_state (state dict), optimizer, scheduler
