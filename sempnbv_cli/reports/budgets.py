@@ -16,7 +16,18 @@ from pathlib import Path
 import numpy as np
 
 from sempnbv_cli.eval.summary import mean_ci
-from sempnbv_cli.reports.nbv_tables import EVEN_8, _band, _ci, _Data, _even_n, _figure, _fmt, _save, _table
+from sempnbv_cli.reports.nbv_tables import (
+    EVEN_8,
+    _band,
+    _ci,
+    _coverage_axes,
+    _Data,
+    _even_n,
+    _figure,
+    _fmt,
+    _save,
+    _table,
+)
 
 #: Image budgets of the budget table, and the even-space planner that takes each many images.
 BUDGETS = (3, 5, 8, 12)
@@ -94,11 +105,7 @@ def _budgets(d: _Data, out: Path, figures: list[Path]) -> str | None:
         ax.errorbar(ks, [stats[k].mean for k in ks], yerr=[0.0 if math.isnan(stats[k].half_width)
                                                            else stats[k].half_width for k in ks],
                     fmt="ks", ms=5, capsize=3, label="even-space (same count)")
-        ax.set_xlabel("views")
-        ax.set_ylabel(f"GT coverage {s} (%)")
-        ax.set_title(f"budgets, {s} voxels")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
+        _coverage_axes(ax, "views", s, f"budgets, {s} voxels")
     figures.append(_save(fig, out / "budgets.png"))
     used = ", ".join(f"{k}: `{p}`" for k, p in evens.items())
     return ("## Budgets: coverage after 3, 5, 8 and 12 views\n\n![budgets](budgets.png)\n\nGT coverage (%) after "

@@ -31,6 +31,7 @@ from sempnbv_cli.reports.nbv_tables import (
     RunTables,
     _band,
     _ci,
+    _coverage_axes,
     _Data,
     _even_n,
     _figure,
@@ -393,11 +394,7 @@ def _oracle(d: _Data, out: Path, figures: list[Path]) -> str | None:
                 for k in ks:
                     if k in (3, 8, 20):
                         rows.append((s, name, k, 100.0 * float(np.mean(per[k]))))
-        ax.set_xlabel("images")
-        ax.set_ylabel(f"GT coverage {s} (%)")
-        ax.set_title(f"oracle and bounds, {s} voxels")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
+        _coverage_axes(ax, "images", s, f"oracle and bounds, {s} voxels")
     figures.append(_save(fig, out / "oracle_bounds.png"))
     table = ""
     if rows:

@@ -111,6 +111,15 @@ def _figure(nrows: int, ncols: int, size: tuple[float, float]):
     return fig, axes
 
 
+def _coverage_axes(ax, xlabel: str, voxel: str, title: str) -> None:
+    """Label a GT-coverage panel (y: coverage at `voxel`, %), with a light grid and a small legend."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(f"GT coverage {voxel} (%)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6)
+
+
 def _band(ax, x, groups, label: str, **kw) -> None:
     stats = [mean_ci(g) for g in groups]
     mean = np.array([s.mean for s in stats])
