@@ -6,6 +6,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+#: What the predictive planners get as P_p (planners.completers).
+CompleterMode = Literal["model", "truth", "none"]
+
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -38,7 +41,7 @@ class PlannerOptions(_Strict):
     volumetric_voxel_m: float = Field(0.005, gt=0.0, le=0.05, description="voxel size of the volumetric map")
     oracle_extra_candidates: int = Field(0, ge=0, le=2000,
                                          description="random hemisphere poses added to the oracle's grid")
-    completer: Literal["model", "truth", "none"] = Field(
+    completer: CompleterMode = Field(
         "model", description="what the predictive planners get as P_p: the completion checkpoint (model), dense "
         "samples of the target's true surface (truth), or the observed cloud alone (none); a planner spec may "
         "override it (whole/truth)")

@@ -26,6 +26,24 @@ def project_points(xyz_world: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray
     return uv, z
 
 
+def pixel_indices_batch(xyz_world: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, width_px: int,
+                        height_px: int, near_m: float, far_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """`project_points` for many poses (C,4,4) at once: the row-major pixel index (C,N) int64 of each world point
+    (N,3) m in each image (−1 outside it or outside the depth range near_m … far_m) and its depth z (C,N) float32.
+    Camera coordinates are float32 (a point within ~1e-5 px of a pixel border may fall on either side)."""
+    T = np.asarray(T_world_cam, np.float64).reshape(-1, 4, 4)
+    R, t = T[:, :3, :3], T[:, :3, 3]
+    p = np.asarray(xyz_world, np.float64).reshape(-1, 3)
+    cam = (np.einsum("nk,ckj->cnj", p, R) - np.einsum("ck,ckj->cj", t, R)[:, None, :]).astype(np.float32)
+    x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
+    ok = (z > near_m) & (z < far_m)
+    zs = np.where(ok, z, 1.0)
+    u = np.floor(K[0, 0] * x / zs + K[0, 2])
+    v = np.floor(K[1, 1] * y / zs + K[1, 2])
+    ok &= (u >= 0) & (u < width_px) & (v >= 0) & (v < height_px)
+    return np.where(ok, v * width_px + u, -1).astype(np.int64), z
+
+
 def pixel_grid_uv(height_px: int, width_px: int) -> tuple[np.ndarray, np.ndarray]:
     """Continuous coordinates of the pixel centres: u (W,) = 0.5 … W−0.5, v (H,) = 0.5 … H−0.5."""
     return np.arange(width_px) + 0.5, np.arange(height_px) + 0.5

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
+from typing import get_args
 
-from sempnbv_cli.config.nbv import PlannerOptions
+from sempnbv_cli.config.nbv import CompleterMode, PlannerOptions
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.planners.base import Planner
 
@@ -32,7 +33,7 @@ PLANNERS: dict[str, tuple[str, str, str | None]] = {
     "flower": ("sempnbv_cli.planners.semp", "SempNBVPlanner", "flower"),
     "sim": ("sempnbv_cli.planners.sim", "SimNBVPlanner", None),
 }
-COMPLETER_MODES = ("model", "truth", "none")
+COMPLETER_MODES: tuple[str, ...] = get_args(CompleterMode)
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ authors' reversed argsort). Each normalised axis a_k gives two cameras at c ± r
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,9 @@ from sempnbv_cli.sensors.samplers import hemisphere_grid
 N_AXES = 7
 N_CANDIDATES = 2 * N_AXES
 #: Signs of (e0, e1, e2) in the four diagonal axes, in the authors' order.
+#: Cameras must be higher than this (world z, m; the ground is z = 0) and than the lowest observed plant
+#: point (≈ the soil surface inside the pot rim): views from under the pot or the leaves are not taken.
+GROUND_CLEARANCE_M = 0.05
 DIAGONAL_SIGNS = np.array([[1, 1, 1], [1, -1, 1], [1, 1, -1], [1, -1, -1]], dtype=np.float64)
 
 
@@ -131,10 +135,36 @@ def rich_candidates(aims_xyz: np.ndarray, radii_m: tuple[float, ...] | list[floa
                           np.tile(np.arange(n_dir), len(aims) * len(radii)))
 
 
+def min_camera_z(observed_xyz: np.ndarray) -> float:
+    """Lowest admissible camera height (world z, m): above GROUND_CLEARANCE_M and the lowest observed point."""
+    xyz = np.asarray(observed_xyz).reshape(-1, 3)
+    return max(GROUND_CLEARANCE_M, float(xyz[:, 2].min())) if len(xyz) else GROUND_CLEARANCE_M
+
+
+def admissible_rich(centre_xyz: np.ndarray, radii_m: list[float], observed_xyz: np.ndarray,
+                    clearance_of: Callable[[np.ndarray], np.ndarray], clearance_m: float
+                    ) -> tuple[RichCandidates, np.ndarray, np.ndarray]:
+    """The rich candidates around the plant point (3,) m, and per candidate (K,) bool: is its camera above the
+    pot (`min_camera_z` of the observed cloud), and does it keep `clearance_m` from the obstacles, whose distance
+    from camera centres (K,3) `clearance_of` gives (K,) m (observed points for a planner, true meshes for the
+    oracle: the same rule on different knowledge)."""
+    cands = rich_candidates(np.asarray(centre_xyz, np.float64)[None], radii_m)
+    high = cands.eyes_xyz[:, 2] > min_camera_z(observed_xyz)
+    clear = np.asarray(clearance_of(cands.eyes_xyz)) >= clearance_m
+    return cands, high, clear
+
+
+def obstacle_distance(obstacles_xyz: np.ndarray, bound_m: float) -> Callable[[np.ndarray], np.ndarray]:
+    """eyes (K,3) → distance (K,) m to the nearest obstacle point (N,3) m, inf beyond `bound_m` (k-d tree)."""
+    obs = np.asarray(obstacles_xyz, np.float64).reshape(-1, 3)
+    if len(obs) == 0:
+        return lambda eyes: np.full(len(eyes), np.inf)
+    tree = cKDTree(obs)
+    return lambda eyes: tree.query(np.asarray(eyes, np.float64).reshape(-1, 3), distance_upper_bound=bound_m)[0]
+
+
 def clearance_ok(eyes_xyz: np.ndarray, obstacles_xyz: np.ndarray, clearance_m: float) -> np.ndarray:
     """(K,) bool: is each camera centre (K,3) at least clearance_m from every obstacle point (N,3) m?"""
-    eyes = np.asarray(eyes_xyz, np.float64).reshape(-1, 3)
-    obs = np.asarray(obstacles_xyz, np.float64).reshape(-1, 3)
-    if len(obs) == 0 or clearance_m <= 0:
-        return np.ones(len(eyes), bool)
-    return cKDTree(obs).query(eyes, distance_upper_bound=clearance_m)[0] >= clearance_m
+    if clearance_m <= 0:
+        return np.ones(len(np.asarray(eyes_xyz).reshape(-1, 3)), bool)
+    return obstacle_distance(obstacles_xyz, clearance_m)(eyes_xyz) >= clearance_m

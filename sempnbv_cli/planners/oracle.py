@@ -21,10 +21,9 @@ import numpy as np
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.voxels import unique_voxel_keys
 from sempnbv_cli.planners.base import PlanContext, PlanResult
-from sempnbv_cli.planners.candidates import rich_candidates
+from sempnbv_cli.planners.candidates import admissible_rich
 from sempnbv_cli.planners.even import GRID_SIZE, paper_grid_poses
 from sempnbv_cli.planners.random_views import random_hemisphere_poses
-from sempnbv_cli.planners.whole import min_camera_z
 from sempnbv_cli.sensors.samplers import top_down_pose
 
 DEFAULT_VOXEL_M = 0.002
@@ -57,11 +56,10 @@ def oracle_candidates(centre_world: np.ndarray, radius_m: float, rng: np.random.
 def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions) -> tuple[np.ndarray, list[str], np.ndarray]:
     """SimNBV's candidate set (every direction × `candidate_radii_m`, looking at the plant point), its labels,
     and which are admissible: above the lowest observed point and `clearance_m` from the true plant surfaces."""
-    cands = rich_candidates(np.asarray(ctx.centre_world, np.float64)[None], options.candidate_radii_m)
     if ctx.true_clearance_m is None:
         raise ValueError("oracle:rich needs ctx.true_clearance_m (the true meshes' distance)")
-    clear = np.asarray(ctx.true_clearance_m(cands.eyes_xyz)) >= options.clearance_m
-    high = cands.eyes_xyz[:, 2] > min_camera_z(ctx.observed.xyz)
+    cands, high, clear = admissible_rich(ctx.centre_world, options.candidate_radii_m, ctx.observed.xyz,
+                                         ctx.true_clearance_m, options.clearance_m)
     return cands.T_world_cam, [cands.label(i) for i in range(len(cands))], clear & high
 
 

@@ -30,9 +30,9 @@ from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.backproject import project_points
 from sempnbv_cli.geometry.hpr import hidden_point_removal
 from sempnbv_cli.planners.base import PlanContext, PlanResult
+from sempnbv_cli.planners.candidates import min_camera_z
 from sempnbv_cli.planners.prediction import completion_input, predict_complete
 from sempnbv_cli.planners.whole import (
-    min_camera_z,
     no_prediction_result,
     plan_segment,
     result_from_segment,

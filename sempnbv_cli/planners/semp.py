@@ -20,10 +20,10 @@ import numpy as np
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.types import FLOWER, LEAF, STEM
 from sempnbv_cli.planners.base import TIMING_KEYS, PlanContext, PlanResult
+from sempnbv_cli.planners.candidates import min_camera_z
 from sempnbv_cli.planners.whole import (
     SegmentPlan,
     choose_reachable,
-    min_camera_z,
     no_prediction_result,
     plan_segment,
     result_from_segment,

@@ -11,10 +11,10 @@ Per call (docs/planners.md, "SimNBV"):
    admissible when the camera is above the pot and keeps `clearance_m` from every observed and predicted
    point and from the neighbours' observed points, and (checked in rank order) the arm reaches it.
 3. Simulated capture. Each target is projected into each candidate's image at the camera's resolution
-   (`geometry.projection`): it counts when it falls inside the image and the depth range and the ray from the
-   camera reaches it before any observed or predicted voxel (exact ray casting against the voxels as cubes,
-   the volumetric planner's map, so that scoring and carving agree). Its gain is weighted by the pixel density
-   it would get, (2 mm · f / z)² · |cos incidence| capped at 1, by its organ's weight
+   (`geometry.backproject.pixel_indices_batch`): it counts when it falls inside the image and the depth range
+   and the ray from the camera reaches it before any observed or predicted voxel (exact ray casting against
+   the voxels as cubes, the volumetric planner's map, so that scoring and carving agree). Its gain is
+   weighted by the pixel density it would get, (2 mm · f / z)² · |cos incidence| capped at 1, by its organ's weight
    (rarer organs weigh more, `sim_organ_weight`; `sim:whole` weighs every organ alike) and predicted targets
    by `sim_predicted_weight`.
 4. The best admissible candidate wins. Stopping rule: when the best predicted gain is below `sim_stop_gain` of
@@ -30,13 +30,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from sempnbv_cli.config.nbv import PlannerOptions
-from sempnbv_cli.geometry.projection import project, world_to_camera
+from sempnbv_cli.geometry.backproject import pixel_indices_batch
 from sempnbv_cli.geometry.voxels import pack_voxel_indices, unique_voxel_keys, unpack_voxel_keys
 from sempnbv_cli.planners.base import PlanContext, PlanResult
-from sempnbv_cli.planners.candidates import RichCandidates, clearance_ok, rich_candidates
+from sempnbv_cli.planners.candidates import RichCandidates, admissible_rich, obstacle_distance
 from sempnbv_cli.planners.prediction import completion_input, predict_complete, predicted_new_points
 from sempnbv_cli.planners.volumetric import OccupancyMap
-from sempnbv_cli.planners.whole import min_camera_z
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
 
 #: The metric's voxel (2 mm): the pixel-density weight asks whether such a voxel would get a pixel.
@@ -78,13 +77,16 @@ def organ_weights(semantic: np.ndarray, exponent: float) -> dict[int, float]:
     return {int(lab): float(x) for lab, x in zip(labels, w)}
 
 
-def voxel_normals(centres_xyz: np.ndarray) -> np.ndarray:
-    """Unit normals (N,3) of voxel centres (N,3) m: the least-variance axis of each one's neighbourhood."""
+def voxel_normals(centres_xyz: np.ndarray, at: np.ndarray | None = None, tree: cKDTree | None = None
+                  ) -> np.ndarray:
+    """Unit normals (M,3) of the voxel centres (N,3) m indexed by `at` (M,) (default: all): the least-variance
+    axis of each one's neighbourhood among all centres (`tree`: their k-d tree, if already built)."""
     n = len(centres_xyz)
+    at = np.arange(n) if at is None else np.asarray(at)
     if n < 3:
-        return np.tile([0.0, 0.0, 1.0], (n, 1))
+        return np.tile([0.0, 0.0, 1.0], (len(at), 1))
     k = min(NORMAL_NEIGHBOURS, n)
-    idx = cKDTree(centres_xyz).query(centres_xyz, k=k)[1]
+    idx = (tree or cKDTree(centres_xyz)).query(centres_xyz[at], k=k)[1]
     nb = centres_xyz[idx] - centres_xyz[idx].mean(axis=1, keepdims=True)
     _, vecs = np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))
     return vecs[:, :, 0]
@@ -141,10 +143,15 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
     normals = np.tile([0.0, 0.0, 1.0], (len(xyz), 1))
     if len(xyz) and len(occ_xyz):
         occ_sem = np.asarray(ctx.observed.semantic)[cKDTree(obs).query(occ_xyz)[1]]
-        nearest = cKDTree(occ_xyz).query(xyz)[1]
-        w_organ = organ_weights(occ_sem, organ_exponent)
-        weight = weight * np.array([w_organ[int(s)] for s in occ_sem[nearest]])
-        normals = voxel_normals(occ_xyz)[nearest]
+        occ_tree = cKDTree(occ_xyz)
+        nearest = occ_tree.query(xyz)[1]
+        lookup = np.zeros(int(occ_sem.max()) + 1)
+        for label, w in organ_weights(occ_sem, organ_exponent).items():
+            lookup[label] = w
+        weight = weight * lookup[occ_sem[nearest]]
+        # normals only of the occupied voxels that some target is nearest to
+        used, back = np.unique(nearest, return_inverse=True)
+        normals = voxel_normals(occ_xyz, used, occ_tree)[back]
     pred_xyz = omap.centres_m(pred)
     blockers = OccupancyMap(np.vstack([omap.centres_m(omap.occupied_ijk), pred_xyz]), v) if len(pred) else omap
     return Targets(xyz, weight, normals, omap, blockers, pred_xyz, len(frontier), len(pred))
@@ -177,8 +184,7 @@ def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsi
         return np.zeros(len(cands))
     pick = subsample(len(targets.xyz), max_targets)
     t_xyz, t_w, t_n = targets.xyz[pick], targets.weight[pick], targets.normal[pick]
-    pix, depth = project(world_to_camera(t_xyz, cands.T_world_cam), intr.K, intr.width_px, intr.height_px,
-                         NEAR_M, FAR_M)
+    pix, depth = pixel_indices_batch(t_xyz, intr.K, cands.T_world_cam, intr.width_px, intr.height_px, NEAR_M, FAR_M)
     seen = pix >= 0
     c, t = np.nonzero(seen)
     seen[c, t] = targets.blockers.reaches_pairs(cands.eyes_xyz[c], t_xyz[t])
@@ -205,12 +211,12 @@ class SimNBVPlanner:
 
     def candidates(self, ctx: PlanContext, targets: Targets) -> tuple[RichCandidates, dict]:
         """The admissible rich candidates (above the pot, clear of the plant and the neighbours)."""
-        cands = rich_candidates(np.asarray(ctx.centre_world, np.float64)[None], self.options.candidate_radii_m)
         obstacles = [targets.omap.centres_m(targets.omap.occupied_ijk), targets.predicted_xyz]
         if ctx.obstacles_xyz is not None:
             obstacles.append(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3))
-        high = cands.eyes_xyz[:, 2] > min_camera_z(ctx.observed.xyz)
-        clear = clearance_ok(cands.eyes_xyz, np.vstack(obstacles), self.options.clearance_m)
+        cands, high, clear = admissible_rich(ctx.centre_world, self.options.candidate_radii_m, ctx.observed.xyz,
+                                             obstacle_distance(np.vstack(obstacles), self.options.clearance_m),
+                                             self.options.clearance_m)
         return cands.subset(high & clear), {"n_candidates": len(cands), "n_low": int((~high).sum()),
                                             "n_blocked": int((high & ~clear).sum())}
 

@@ -18,7 +18,7 @@ import numpy as np
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.fps import farthest_point_sampling
 from sempnbv_cli.planners.base import PlanContext, PlanResult
-from sempnbv_cli.planners.candidates import CandidateSet, candidate_set
+from sempnbv_cli.planners.candidates import CandidateSet, candidate_set, min_camera_z
 from sempnbv_cli.planners.prediction import (
     MAX_INPUT_POINTS,
     completion_input,
@@ -27,9 +27,6 @@ from sempnbv_cli.planners.prediction import (
 )
 from sempnbv_cli.planners.radius_search import CandidateScores, rank_candidates, score_candidates
 
-#: Cameras must be higher than this (world z, m; the ground is z = 0) and than the lowest observed plant
-#: point (≈ the soil surface inside the pot rim): views from under the pot or the leaves are not taken.
-GROUND_CLEARANCE_M = 0.05
 #: With fewer predicted-new points than this, P_p (FPS-reduced to 2,000 points to bound the HPR cost) stands
 #: in for P_n: the prediction adds nothing new, so the planner looks for the view that sees most of the plant.
 MIN_NEW_POINTS = 10
@@ -85,12 +82,6 @@ def plan_segment(name: str, observed_xyz: np.ndarray, completer: Any, options: P
     t3 = time.perf_counter()
     return SegmentPlan(name, len(observed_xyz), inp, pred, pn, n_new, cands, scores, rank_candidates(scores.scores),
                        fallback, {"completion": t1 - t0, "candidates": t2 - t1, "hpr": t3 - t2})
-
-
-def min_camera_z(observed_xyz: np.ndarray) -> float:
-    """Lowest admissible camera height (world z, m): above GROUND_CLEARANCE_M and the lowest observed point."""
-    xyz = np.asarray(observed_xyz).reshape(-1, 3)
-    return max(GROUND_CLEARANCE_M, float(xyz[:, 2].min())) if len(xyz) else GROUND_CLEARANCE_M
 
 
 def near_captured(T_ranked: np.ndarray, ctx: PlanContext) -> np.ndarray:

@@ -5,8 +5,9 @@ from synth_planning import CENTRE, FakeCompleter, fibonacci_sphere
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.planners.base import TIMING_KEYS, PlanContext
+from sempnbv_cli.planners.candidates import GROUND_CLEARANCE_M, min_camera_z
 from sempnbv_cli.planners.prediction import completion_input
-from sempnbv_cli.planners.whole import GROUND_CLEARANCE_M, WholeNBVPlanner, min_camera_z, plan_segment
+from sempnbv_cli.planners.whole import WholeNBVPlanner, plan_segment
 from sempnbv_cli.sensors.poses import camera_centre, optical_axis
 from sempnbv_cli.sensors.samplers import top_down_pose
 
