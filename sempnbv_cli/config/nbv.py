@@ -81,6 +81,9 @@ class NBVConfig(_Strict):
     planners: list[str] = Field(["even:11", "whole", "semp"], min_length=1,
                                 description="planner specs, e.g. even:11, random, pred:r1000, whole, semp, oracle")
     views: int = Field(8, ge=1, le=80, description="images per episode, the top-down view included")
+    visibility: bool = Field(True, description="render each plant's 81 candidate views once, for the coverage of "
+                             "the GT they can see (coverage_visible_*) and the greedy bounds (bounds.csv); false "
+                             "skips those renders (≈ 30 s per plant at 1280 × 720) and leaves both empty")
     stop_early: bool = Field(False, description="end an episode when its planner's stopping rule fires (sim); "
                              "off: every episode takes `views` images and the report shows where it would stop")
     seeds: int = Field(3, ge=1, le=100, description="seeds per plant (each re-rolls the plant's yaw and neighbours)")

@@ -151,7 +151,7 @@ class _Loop:
 
 
 def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, spec: PlannerSpec, seed: int,
-                visibility: Visibility, camera: TargetCamera, completer: Any | None = None,
+                visibility: Visibility | None, camera: TargetCamera, completer: Any | None = None,
                 planner: Planner | None = None, gt: LabeledPoints | None = None, arm: ArmModel | None = None,
                 timing: SystemTimeModel | None = None) -> EpisodeResult:
     """Run one episode on a built scene. `camera` renders `geometry`; `visibility` marks which of the plant's GT
@@ -165,10 +165,10 @@ def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, s
     centre = np.asarray(geometry.centre_world, np.float64)
     if gt is None:
         gt = ground_truth_samples(geometry.target, cfg, target.plant_id, seed)
-    if len(visibility.visible) != len(gt):
+    if visibility is not None and len(visibility.visible) != len(gt):
         raise ValueError(f"visibility mask of {len(visibility.visible)} samples for {len(gt)} GT samples")
-    tracker = CoverageTracker(gt.xyz.astype(np.float64), voxels_m=tuple(cfg.metric_voxels_m),
-                              visible_gt_xyz=gt.xyz[visibility.visible].astype(np.float64),
+    visible = None if visibility is None else gt.xyz[visibility.visible].astype(np.float64)
+    tracker = CoverageTracker(gt.xyz.astype(np.float64), voxels_m=tuple(cfg.metric_voxels_m), visible_gt_xyz=visible,
                               gt_semantic=gt.semantic)
     arm = arm if arm is not None else ArmModel(cfg.arm, centre)
     # seeded by the planner's name, not the label: GT- and stereo-depth episodes take the same random draws

@@ -177,13 +177,13 @@ def _unit(cfg_json: dict, target: TargetPlant, seed: int, planners: list[Planner
                           disparity_fn=make_disparity_fn(cfg), noise_seed=seed)
     gt = ground_truth_samples(geom.target, cfg, target.plant_id, seed)
     vpath = visibility_path(out_dir, target.plant_id, seed)
-    vis = load_visibility(vpath)
+    vis = load_visibility(vpath) if cfg.visibility else None
     arm = ArmModel(cfg.arm, geom.centre_world)
-    if vis is None:
+    if vis is None and cfg.visibility:
         reach = arm.is_reachable if cfg.arm.check_reachability else (lambda _T: True)
         vis = compute_visibility(camera, gt, geom.centre_world, cfg, reach, k_max)
         save_visibility(vpath, vis)
-    if vis.counts[vis.top_index] == 0:
+    if vis is not None and vis.counts[vis.top_index] == 0:
         raise InputError(f"plant {target.plant_id}: the top-down view {cfg.radius_m:.2f} m above the plant point "
                          "sees no point of the plant (occluded or outside the image)")
     if not any(p.needs_ground_truth for p in planners):
@@ -321,7 +321,7 @@ def _pool_units(cfg_json: dict, targets: list[TargetPlant], todo: dict[tuple[int
     units = []
     for (ti, seed), plist in todo.items():
         t = targets[ti]
-        if load_visibility(visibility_path(out_dir, t.plant_id, seed)) is not None:
+        if not cfg_json["visibility"] or load_visibility(visibility_path(out_dir, t.plant_id, seed)) is not None:
             units += [_episodes_unit(cfg_json, t, seed, [p], common) for p in plist]
             continue
         first = [p for p in plist if p.needs_ground_truth] or plist[:1]

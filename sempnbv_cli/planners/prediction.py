@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 
 from sempnbv_cli.geometry.fps import farthest_point_sampling
 from sempnbv_cli.geometry.types import LabeledPoints
-from sempnbv_cli.geometry.voxels import voxel_downsample
+from sempnbv_cli.geometry.voxels import voxel_downsample, voxel_keys
 
 #: Voxel size of the completion input (authors: 2.5 mm).
 INPUT_VOXEL_M = 0.0025
@@ -43,10 +43,17 @@ def radius_outlier_mask(points_xyz: np.ndarray, min_neighbours: int, radius_m: f
         return np.zeros(len(xyz), dtype=bool)
     if min_neighbours <= 0:
         return np.ones(len(xyz), dtype=bool)
-    # the k-th nearest other point within the radius ⇔ at least k others: a k-NN query is far cheaper than
-    # counting whole balls (a 2.5 cm ball holds hundreds of 2.5 mm voxels)
-    d = cKDTree(xyz).query(xyz, k=min_neighbours + 1)[0]
-    return d[:, min_neighbours] <= radius_m
+    # two points in one cube of side radius/√3 lie within the radius, so a point whose cube holds more than
+    # min_neighbours points passes; only the others need the k-NN query (the k-th nearest other point within
+    # the radius ⇔ at least k others), against the points of their cube and its 26 neighbours
+    _, cell, count = np.unique(voxel_keys(xyz, radius_m / np.sqrt(3.0) * (1 - 1e-9)), return_inverse=True,
+                               return_counts=True)
+    keep = count[cell] > min_neighbours
+    doubt = np.flatnonzero(~keep)
+    if len(doubt):
+        near = cKDTree(xyz).query(xyz[doubt], k=min_neighbours + 1)[0]
+        keep[doubt] = near[:, min_neighbours] <= radius_m
+    return keep
 
 
 def voxel_downsample_xyz(points_xyz: np.ndarray, voxel_m: float) -> np.ndarray:

@@ -31,7 +31,7 @@ from scipy.spatial import cKDTree
 
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.backproject import pixel_indices_batch
-from sempnbv_cli.geometry.voxels import pack_voxel_indices, unique_voxel_keys, unpack_voxel_keys
+from sempnbv_cli.geometry.voxels import pack_voxel_indices, unique_voxel_keys, unpack_voxel_keys, voxel_keys
 from sempnbv_cli.planners.base import PlanContext, PlanResult
 from sempnbv_cli.planners.candidates import RichCandidates, admissible_rich, obstacle_distance
 from sempnbv_cli.planners.prediction import completion_input, predict_complete, predicted_new_points
@@ -60,8 +60,9 @@ class Targets:
     weight: np.ndarray
     normal: np.ndarray
     omap: OccupancyMap
-    #: the observed and predicted voxels as ray-castable cubes (what hides a target)
-    blockers: OccupancyMap
+    #: the observed and the predicted voxels as ray-castable cubes (what hides a target), one map each: the
+    #: observed map is the carving map, so only the few predicted voxels need a scene of their own
+    blockers: tuple[OccupancyMap, ...]
     predicted_xyz: np.ndarray
     n_frontier: int
     n_predicted: int
@@ -88,7 +89,7 @@ def voxel_normals(centres_xyz: np.ndarray, at: np.ndarray | None = None, tree: c
     k = min(NORMAL_NEIGHBOURS, n)
     idx = (tree or cKDTree(centres_xyz)).query(centres_xyz[at], k=k)[1]
     nb = centres_xyz[idx] - centres_xyz[idx].mean(axis=1, keepdims=True)
-    _, vecs = np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))
+    _, vecs = np.linalg.eigh(np.matmul(nb.transpose(0, 2, 1), nb))
     return vecs[:, :, 0]
 
 
@@ -119,18 +120,28 @@ class FreeSpace:
         return shell[open_ & ~free]
 
 
+def voxel_labels(keys: np.ndarray, semantic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted unique voxel keys (K,) of points' keys (N,) and each voxel's majority label (K,) (ties → smaller id)."""
+    occupied, inv = np.unique(keys, return_inverse=True)
+    sem = np.asarray(semantic, np.int64).reshape(-1)
+    n_labels = int(sem.max()) + 1 if len(sem) else 1
+    votes = np.bincount(inv * n_labels + sem, minlength=len(occupied) * n_labels).reshape(-1, n_labels)
+    return occupied, np.argmax(votes, axis=1)
+
+
 def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, organ_exponent: float,
                  free_space: FreeSpace | None = None) -> Targets:
     """The unknown frontier and the predicted-missing voxels of `ctx.observed`, weighted and with normals."""
     v = options.sim_voxel_m
     obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
-    omap = OccupancyMap(obs, v)
+    occ_keys, occ_sem = voxel_labels(voxel_keys(obs, v), ctx.observed.semantic)
+    omap = OccupancyMap(obs, v, occupied_keys=occ_keys)
     cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)[:, :3, 3]
     frontier = (free_space or FreeSpace()).frontier(omap, cams)
     pred = np.zeros((0, 3), np.int64)
     if len(pn_xyz):
         keys = unique_voxel_keys(pn_xyz, v)
-        keys = keys[~np.isin(keys, omap.occupied_keys, assume_unique=True)]
+        keys = keys[~np.isin(keys, occ_keys, assume_unique=True)]
         pred = unpack_voxel_keys(keys)
         if len(pred):    # predicted surface that a captured ray went through is contradicted by observation
             pred = pred[~omap.reaches(cams, omap.centres_m(pred)).any(axis=0)]
@@ -142,7 +153,6 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
     occ_xyz = omap.centres_m(omap.occupied_ijk)
     normals = np.tile([0.0, 0.0, 1.0], (len(xyz), 1))
     if len(xyz) and len(occ_xyz):
-        occ_sem = np.asarray(ctx.observed.semantic)[cKDTree(obs).query(occ_xyz)[1]]
         occ_tree = cKDTree(occ_xyz)
         nearest = occ_tree.query(xyz)[1]
         lookup = np.zeros(int(occ_sem.max()) + 1)
@@ -152,9 +162,8 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
         # normals only of the occupied voxels that some target is nearest to
         used, back = np.unique(nearest, return_inverse=True)
         normals = voxel_normals(occ_xyz, used, occ_tree)[back]
-    pred_xyz = omap.centres_m(pred)
-    blockers = OccupancyMap(np.vstack([omap.centres_m(omap.occupied_ijk), pred_xyz]), v) if len(pred) else omap
-    return Targets(xyz, weight, normals, omap, blockers, pred_xyz, len(frontier), len(pred))
+    blockers = (omap, OccupancyMap(None, v, occupied_keys=pkeys)) if len(pred) else (omap,)
+    return Targets(xyz, weight, normals, omap, blockers, omap.centres_m(pred), len(frontier), len(pred))
 
 
 def subsample(n: int, m: int) -> np.ndarray:
@@ -187,7 +196,8 @@ def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsi
     pix, depth = pixel_indices_batch(t_xyz, intr.K, cands.T_world_cam, intr.width_px, intr.height_px, NEAR_M, FAR_M)
     seen = pix >= 0
     c, t = np.nonzero(seen)
-    seen[c, t] = targets.blockers.reaches_pairs(cands.eyes_xyz[c], t_xyz[t])
+    for blocker in targets.blockers:
+        seen[c, t] &= blocker.reaches_pairs(cands.eyes_xyz[c], t_xyz[t])
     ray = t_xyz[None] - cands.eyes_xyz[:, None]
     cos = np.abs(np.einsum("ctj,tj->ct", ray, t_n)) / np.maximum(np.linalg.norm(ray, axis=2), 1e-9)
     density = np.minimum(1.0, (DENSITY_VOXEL_M * intr.fx / np.maximum(depth, 1e-3)) ** 2 * cos)

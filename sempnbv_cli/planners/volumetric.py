@@ -31,28 +31,41 @@ from sempnbv_cli.planners.even import paper_grid_poses
 MAX_IG_PROBES = 8000
 #: A hit closer than (distance to the voxel centre − this × voxel) means the voxel is hidden.
 HIT_TOLERANCE_VOXELS = 0.05
+#: Embree threads per query: one, as an episode gets one core (the runner's workers run episodes side by side).
+RAY_THREADS = 1
 
 _NEIGHBOURS_6 = np.array([(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)], dtype=np.int64)
 _CUBE_CORNERS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64)
 #: 12 triangles of the unit cube over _CUBE_CORNERS (index = 4x + 2y + z).
 _CUBE_FACES = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
                         [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], dtype=np.uint32)
+#: Outward normal of each face (triangle pair) of _CUBE_FACES: −x, +x, −y, +y, −z, +z.
+_FACE_NORMALS = np.array([(-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)], dtype=np.int64)
 
 
 class OccupancyMap:
     """Occupied voxels (world-anchored indices) as a ray-castable cube mesh, and free/unknown queries."""
 
-    def __init__(self, observed_xyz: np.ndarray, voxel_m: float) -> None:
+    def __init__(self, observed_xyz: np.ndarray, voxel_m: float, occupied_keys: np.ndarray | None = None) -> None:
+        """The map of the voxels holding observed points (N,3) m, or of `occupied_keys` (K,) sorted unique packed
+        keys when given (then `observed_xyz` is ignored)."""
         self.voxel_m = float(voxel_m)
-        #: occupied voxel indices (K,3) int64, sorted unique
-        self.occupied_ijk = unpack_voxel_keys(np.unique(pack_voxel_indices(voxel_indices(observed_xyz, voxel_m))))
-        self.occupied_keys = pack_voxel_indices(self.occupied_ijk)
+        if occupied_keys is None:
+            occupied_keys = np.unique(pack_voxel_indices(voxel_indices(observed_xyz, voxel_m)))
+        #: occupied voxel keys (K,) int64 sorted unique, and their indices (K,3) int64
+        self.occupied_keys = np.asarray(occupied_keys, np.int64)
+        self.occupied_ijk = unpack_voxel_keys(self.occupied_keys)
         self._scene = o3d.t.geometry.RaycastingScene()
         if len(self.occupied_ijk):
             # cubes relative to the first voxel keep float32 vertices exact to ~1e-7 m
             self._anchor_m = self.occupied_ijk[0] * self.voxel_m
             verts = ((self.occupied_ijk - self.occupied_ijk[0])[:, None, :] + _CUBE_CORNERS[None]) * self.voxel_m
             faces = _CUBE_FACES[None] + (8 * np.arange(len(self.occupied_ijk), dtype=np.uint32))[:, None, None]
+            # a face shared by two occupied voxels lies inside their union, so a ray from outside meets another
+            # face first: only the boundary faces go into the scene (about a third of them for a surface)
+            neighbour = (self.occupied_ijk[:, None, :] + _FACE_NORMALS[None]).reshape(-1, 3)
+            exposed = ~np.isin(pack_voxel_indices(neighbour), self.occupied_keys).reshape(-1, 6)
+            faces = faces[np.repeat(exposed, 2, axis=1)]
             self._scene.add_triangles(o3d.core.Tensor(verts.reshape(-1, 3).astype(np.float32)),
                                       o3d.core.Tensor(faces.reshape(-1, 3)))
         else:
@@ -83,9 +96,12 @@ class OccupancyMap:
             return np.ones(len(targets), dtype=bool)
         d = targets - eyes
         dist = np.linalg.norm(d, axis=1)
-        rays = np.concatenate([eyes - self._anchor_m, d / np.maximum(dist, 1e-12)[:, None]], axis=1)
-        t_hit = self._scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
-        return t_hit >= dist - HIT_TOLERANCE_VOXELS * self.voxel_m
+        # each ray ends at t = 1, HIT_TOLERANCE short of its target: an occlusion query (any hit, early exit) is
+        # cheaper than the closest hit
+        short = np.maximum(dist - HIT_TOLERANCE_VOXELS * self.voxel_m, 0.0) / np.maximum(dist, 1e-12)
+        rays = np.concatenate([eyes - self._anchor_m, d * short[:, None]], axis=1).astype(np.float32)
+        hit = self._scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=1.0, nthreads=RAY_THREADS)
+        return ~hit.numpy().astype(bool)
 
 
 def rear_side_voxels(omap: OccupancyMap, camera_xyz: np.ndarray, shell: np.ndarray | None = None) -> np.ndarray:

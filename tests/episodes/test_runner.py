@@ -96,6 +96,16 @@ def test_same_seed_gives_identical_rows(reference, tmp_path, plant_cache_dir):
     assert read_csv(tmp_path / "bounds.csv") == read_csv(out / "bounds.csv")
 
 
+def test_without_the_visibility_pass_the_episodes_are_the_same(reference, tmp_path, plant_cache_dir):
+    out, _, _ = reference
+    run_nbv(_cfg(visibility=False), tmp_path, cache_dir=plant_cache_dir)
+    visible = ("coverage_visible_2mm", "coverage_visible_5mm")
+    assert all(r.get(k, "") == "" for r in read_csv(tmp_path / "steps.csv") for k in visible)
+    assert _strip(read_csv(tmp_path / "steps.csv"), TIMING | set(visible)) == _strip(
+        read_csv(out / "steps.csv"), TIMING | set(visible))
+    assert read_csv(tmp_path / "bounds.csv") == [] and not any((tmp_path / "visibility").glob("*"))
+
+
 def test_killed_run_resumes_with_only_the_missing_episodes(reference, tmp_path, plant_cache_dir):
     out, _, _ = reference
 

@@ -22,6 +22,16 @@ def test_radius_outlier_matches_open3d(nb):
     np.testing.assert_array_equal(radius_outlier_mask(pts, nb, 0.006), mask.numpy())
 
 
+@pytest.mark.parametrize("nb", [1, 4])
+def test_radius_outlier_on_dense_clusters_matches_a_neighbour_count(nb):
+    # dense clusters (their cells settle most points without a query), sparse strays and pairs in between
+    rng = np.random.default_rng(nb)
+    pts = np.vstack([rng.normal(c, 0.004, (400, 3)) for c in rng.uniform(0, 0.3, (5, 3))]
+                    + [rng.uniform(0, 0.3, (300, 3))])
+    counts = (np.linalg.norm(pts[:, None] - pts[None], axis=2) <= 0.025).sum(axis=1) - 1
+    np.testing.assert_array_equal(radius_outlier_mask(pts, nb, 0.025), counts >= nb)
+
+
 def test_completion_input_pipeline():
     rng = np.random.default_rng(0)
     # a dense 20 × 20 cm sheet at 1 mm (40k points) plus 5 isolated far points

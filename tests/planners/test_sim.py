@@ -8,7 +8,7 @@ from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.planners.base import PlanContext
 from sempnbv_cli.planners.candidates import clearance_ok, rich_candidates, view_directions
 from sempnbv_cli.planners.completers import ObservedCompleter, TruthCompleter, make_completer
-from sempnbv_cli.planners.sim import SimNBVPlanner, organ_weights
+from sempnbv_cli.planners.sim import SimNBVPlanner, organ_weights, voxel_labels
 from sempnbv_cli.sensors.intrinsics import rpi_cam3_wide
 from sempnbv_cli.sensors.samplers import top_down_pose
 from tests.planners.synth_planning import CENTRE, FakeCompleter, fibonacci_sphere
@@ -75,6 +75,13 @@ def test_organ_weights_favour_rare_organs_and_whole_weighs_all_alike():
     assert SimNBVPlanner("whole").name == "sim:whole"
     with pytest.raises(ValueError):
         SimNBVPlanner("stem")
+
+
+def test_voxel_labels_are_the_majority_of_their_points_ties_to_the_smaller_id():
+    keys = np.array([7, 3, 7, 7, 3, 9, 9])
+    sem = np.array([2, 1, 1, 2, 2, 3, 1])
+    occupied, labels = voxel_labels(keys, sem)
+    assert occupied.tolist() == [3, 7, 9] and labels.tolist() == [1, 2, 1]
 
 
 def test_truth_completer_hands_over_the_true_surface_and_only_the_input_organs():

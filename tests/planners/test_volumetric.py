@@ -25,6 +25,36 @@ def test_occupancy_rays_blocked_only_by_occupied_voxels():
     np.testing.assert_array_equal(omap.reaches(eye, targets), [[False, True, True]])
 
 
+def _brute_force_reaches(occupied_ijk, voxel_m, eyes, targets, tol_m):
+    """Slab test of every ray segment against every occupied cube: is none hit before `tol_m` short of its end?"""
+    lo, hi = occupied_ijk * voxel_m, (occupied_ijk + 1) * voxel_m
+    out = []
+    for e, t in zip(eyes, targets):
+        d = t - e
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0, t1 = (lo - e) / d, (hi - e) / d
+        near = np.nanmax(np.minimum(t0, t1), axis=1)
+        far = np.nanmin(np.maximum(t0, t1), axis=1)
+        hit = (near <= far) & (far > 0) & (near < 1 - tol_m / np.linalg.norm(d))
+        out.append(not hit.any())
+    return np.array(out)
+
+
+def test_ray_casting_on_boundary_faces_matches_a_slab_test_on_every_cube():
+    # a solid 6 × 6 × 6 block (its inner faces are not in the scene) and a scattered layer beside it
+    rng = np.random.default_rng(3)
+    block = np.stack(np.meshgrid(*[np.arange(6)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    scatter = rng.integers(-8, 14, (60, 3)) * [1, 1, 0] + [0, 0, 9]
+    ijk = np.unique(np.vstack([block, scatter]), axis=0)
+    omap = OccupancyMap((ijk + 0.5) * V, V)
+    eyes = rng.normal(size=(400, 3))
+    eyes = 0.015 + 0.2 * eyes / np.linalg.norm(eyes, axis=1, keepdims=True)
+    targets = omap.centres_m(omap.shell_ijk())[rng.integers(0, len(omap.shell_ijk()), 400)]
+    expected = _brute_force_reaches(ijk, V, eyes, targets, 0.05 * V)
+    np.testing.assert_array_equal(omap.reaches_pairs(eyes, targets), expected)
+    assert 0.1 < expected.mean() < 0.9
+
+
 def test_rear_side_of_an_observed_wall():
     # a 10 × 10 wall of voxels in the plane i = 0, seen from far along +x: the rear side is the i = −1 layer
     j, k = np.meshgrid(np.arange(10), np.arange(10), indexing="ij")
