@@ -20,6 +20,7 @@ import numpy as np
 
 from sempnbv_cli.config.nbv import NBVConfig
 from sempnbv_cli.errors import ConfigError
+from sempnbv_cli.geometry.backproject import backproject_depth
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.models.stereo.predict_io import DEFAULT_STEREO_CKPT
 from sempnbv_cli.render.backends import make_renderer
@@ -115,7 +116,8 @@ class TargetCamera:
         pts = self._memo_gt.get(key)
         if pts is None:
             frame = self.renderer.render(np.asarray(T_world_cam, np.float64), self.intrinsics, rgb=False)
-            pts = frame.to_points(mask=frame.instance == self.instance)
+            pts = target_points(frame.depth, frame.K, frame.T_world_cam, frame.instance == self.instance,
+                                frame.semantic, frame.instance)
             self._memo_gt[key] = pts
             if self.disparity_fn is None:
                 self._memo_others[key] = _other_plants(frame, self.instance)
@@ -129,18 +131,22 @@ class TargetCamera:
         key = self._key(T_world_cam)
         pts = self._memo.get(key)
         if pts is None:
-            T = np.asarray(T_world_cam, np.float64)
-            frame = self.renderer.render(T, self.intrinsics, rgb=True,
-                                         rng=np.random.default_rng(_pose_seed(self.noise_seed, T)))
-            disparity = np.asarray(self.disparity_fn(frame.rgb_left, frame.rgb_right), dtype=np.float32)
-            disparity = np.where(np.isfinite(disparity) & (disparity > 0), disparity, 0.0).astype(np.float32)
-            depth = depth_from_disparity(disparity, float(frame.K[0, 0]), frame.baseline_m)
-            depth[depth > self.depth_trunc_m] = 0.0
+            frame = self.stereo_frame(T_world_cam)
+            disparity = self.disparity_fn(frame.rgb_left, frame.rgb_right)
+            depth = sensed_depth(disparity, float(frame.K[0, 0]), frame.baseline_m, self.depth_trunc_m)
             sensed = dataclasses.replace(frame, depth=depth)
-            pts = sensed.to_points(mask=(frame.instance == self.instance) & (depth > 0))
+            pts = target_points(depth, frame.K, frame.T_world_cam, frame.instance == self.instance,
+                                frame.semantic, frame.instance)
             self._memo[key] = pts
             self._memo_others[key] = _other_plants(sensed, self.instance)
         return pts
+
+    def stereo_frame(self, T_world_cam: np.ndarray):
+        """The rendered stereo pair (RenderedFrame with rgb_left / rgb_right) of the view at T_world_cam (4,4), with
+        the pose-seeded sensor noise: the images that `capture` matches."""
+        T = np.asarray(T_world_cam, np.float64)
+        return self.renderer.render(T, self.intrinsics, rgb=True,
+                                    rng=np.random.default_rng(_pose_seed(self.noise_seed, T)))
 
     def other_plants(self, T_world_cam: np.ndarray) -> np.ndarray:
         """The neighbouring plants' points (N,3) float64 world, 5 mm voxels, that the sensor measured in the view
@@ -185,11 +191,39 @@ OBSTACLE_VOXEL_M = 0.005
 
 def _other_plants(frame, target_instance: int) -> np.ndarray:
     """World points (N,3) float64 of the frame's pixels on plants other than the target, one per 5 mm voxel."""
+    mask = (frame.instance > 0) & (frame.instance != target_instance)
+    return obstacle_points(frame.depth, frame.K, frame.T_world_cam, mask)
+
+
+# --- the sensed-depth → labelled world points step, shared by the episodes and `sempnbv fuse` (robot/session.py)
+
+def sensed_depth(disparity_px: np.ndarray, fx_px: float, baseline_m: float, depth_trunc_m: float) -> np.ndarray:
+    """Planar depth (H,W) float32 m of a matcher's disparity (H,W) px, fx·B/d; 0 where the disparity is NaN or
+    ≤ 0 and beyond `depth_trunc_m`."""
+    disparity = np.asarray(disparity_px, dtype=np.float32)
+    disparity = np.where(np.isfinite(disparity) & (disparity > 0), disparity, 0.0).astype(np.float32)
+    depth = depth_from_disparity(disparity, float(fx_px), float(baseline_m))
+    depth[depth > depth_trunc_m] = 0.0
+    return depth
+
+
+def target_points(depth_m: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, target_mask: np.ndarray,
+                  semantic: np.ndarray | None = None, instance: np.ndarray | None = None) -> LabeledPoints:
+    """The target's world-frame labelled points of one view: the pixels with depth (H,W) m > 0 inside
+    target_mask (H,W) bool, back-projected with K (3,3) and T_world_cam (4,4); labels from semantic (H,W)
+    uint8 and instance (H,W) uint16 (0 where absent). What FusedCloud.add takes."""
+    return backproject_depth(depth_m, K, T_world_cam, semantic, instance, mask=target_mask)
+
+
+def obstacle_points(depth_m: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, obstacle_mask: np.ndarray
+                    ) -> np.ndarray:
+    """World points (N,3) float64 of the pixels with depth inside obstacle_mask (H,W) bool (the neighbouring
+    plants), one per 5 mm voxel (OBSTACLE_VOXEL_M): a planner's obstacles."""
     from sempnbv_cli.geometry.voxels import voxel_keys
 
-    mask = (frame.instance > 0) & (frame.instance != target_instance) & (frame.depth > 0)
+    mask = np.asarray(obstacle_mask, bool) & (np.asarray(depth_m) > 0)
     if not mask.any():
         return np.zeros((0, 3))
-    xyz = frame.to_points(mask=mask).xyz.astype(np.float64)
+    xyz = backproject_depth(depth_m, K, T_world_cam, mask=mask).xyz.astype(np.float64)
     _, first = np.unique(voxel_keys(xyz, OBSTACLE_VOXEL_M), return_index=True)
     return xyz[first]

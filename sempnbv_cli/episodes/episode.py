@@ -128,26 +128,43 @@ class _Loop:
 
     def plan(self, step: int) -> tuple[np.ndarray | None, float, dict[str, float], dict[str, Any], Any]:
         """Ask the planner for view `step`: (pose or None, plan_s, timings, info, predicted cloud)."""
-        planner = self.planner
-        needs_gt = getattr(planner, "needs_ground_truth", False)
-        ctx = PlanContext(step=step, n_views=self.n_views, centre_world=self.centre.copy(),
-                          radius_m=self.cfg.radius_m, observed=self.fused.points(),
-                          captured_T_world_cam=np.stack(self.poses), is_reachable=self.reach, rng=self.rng_plan,
-                          options=self.cfg.options,
-                          completer=self.completer if getattr(planner, "needs_completer", False) else None,
-                          simulate_capture=self.camera.simulate_capture if needs_gt else None,
-                          intrinsics=self.camera.intrinsics,
-                          obstacles_xyz=np.vstack(self.obstacles) if self.obstacles else np.zeros((0, 3)),
-                          true_clearance_m=self.camera.mesh_clearance_m if needs_gt else None)
-        timings = dict.fromkeys(TIMING_KEYS, 0.0)
-        t0 = time.perf_counter()
-        res = planner.plan(ctx)
-        plan_s = time.perf_counter() - t0
-        for k, v in (res.timings_s or {}).items():
-            if k in timings:
-                timings[k] = float(v)
-        T = None if res.T_world_cam is None else np.asarray(res.T_world_cam, np.float64)
-        return T, plan_s, timings, dict(res.info or {}), res.predicted_xyz
+        needs_gt = getattr(self.planner, "needs_ground_truth", False)
+        ctx = plan_context(self.planner, step, self.n_views, self.centre, self.cfg.radius_m, self.fused.points(),
+                           self.poses, self.reach, self.rng_plan, self.cfg.options, self.completer,
+                           self.camera.intrinsics, self.obstacles,
+                           simulate_capture=self.camera.simulate_capture if needs_gt else None,
+                           true_clearance_m=self.camera.mesh_clearance_m if needs_gt else None)
+        return call_planner(self.planner, ctx)
+
+
+def plan_context(planner: Planner, step: int, n_views: int, centre_world: np.ndarray, radius_m: float,
+                 observed: LabeledPoints, poses: list[np.ndarray], reach: Any, rng: np.random.Generator,
+                 options: Any, completer: Any | None, intrinsics: Any, obstacles: list[np.ndarray],
+                 simulate_capture: Any = None, true_clearance_m: Any = None) -> PlanContext:
+    """The PlanContext of view `step`, shared by the episodes and `sempnbv plan-view` (robot/session.py):
+    observed the fused cloud, poses the captured T_world_cam (4,4) so far, obstacles the per-view obstacle
+    points (N,3) m; the completer only for a planner that needs one, the ground-truth probes only given."""
+    return PlanContext(step=step, n_views=n_views, centre_world=np.array(centre_world, np.float64),
+                       radius_m=radius_m, observed=observed, captured_T_world_cam=np.stack(poses),
+                       is_reachable=reach, rng=rng, options=options,
+                       completer=completer if getattr(planner, "needs_completer", False) else None,
+                       simulate_capture=simulate_capture, intrinsics=intrinsics,
+                       obstacles_xyz=np.vstack(obstacles) if obstacles else np.zeros((0, 3)),
+                       true_clearance_m=true_clearance_m)
+
+
+def call_planner(planner: Planner, ctx: PlanContext
+                 ) -> tuple[np.ndarray | None, float, dict[str, float], dict[str, Any], Any]:
+    """Run `planner.plan(ctx)`: (pose (4,4) float64 or None, plan_s, timings per TIMING_KEYS, info, predicted)."""
+    timings = dict.fromkeys(TIMING_KEYS, 0.0)
+    t0 = time.perf_counter()
+    res = planner.plan(ctx)
+    plan_s = time.perf_counter() - t0
+    for k, v in (res.timings_s or {}).items():
+        if k in timings:
+            timings[k] = float(v)
+    T = None if res.T_world_cam is None else np.asarray(res.T_world_cam, np.float64)
+    return T, plan_s, timings, dict(res.info or {}), res.predicted_xyz
 
 
 def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, spec: PlannerSpec, seed: int,
