@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from sempnbv_cli import __version__
-from sempnbv_cli.cli import completion, datasets, nbv, plants, report, scenes, stereo, stereo_train
+from sempnbv_cli.cli import completion, datasets, nbv, plants, report, robot, scenes, stereo, stereo_train
 
 app = typer.Typer(
     name="sempnbv",
@@ -50,6 +50,10 @@ app.command("train-stereo")(stereo_train.train_stereo)
 app.command("eval-stereo")(stereo_train.eval_stereo)
 app.command("export-stereo")(stereo_train.export_stereo)
 app.command("report")(report.report)
+app.command("fuse")(robot.fuse)
+app.command("plan-view")(robot.plan_view)
+app.command("import-bag")(robot.import_bag)
+app.command("export-episode")(robot.export_episode)
 
 
 def main() -> None:

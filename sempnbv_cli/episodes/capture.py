@@ -43,20 +43,25 @@ def make_disparity_fn(cfg: NBVConfig) -> DisparityFn | None:
     baseline, or the learned network from `cfg.stereo_ckpt` (default: the shipped model)."""
     if cfg.depth_source == "gt":
         return None
-    intr = episode_intrinsics(cfg)
-    if cfg.depth_source == "sgbm":
+    from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
+
+    ckpt = resolve_stereo_checkpoint(cfg) if cfg.depth_source == "net" else None
+    return make_matcher(cfg.depth_source, episode_intrinsics(cfg).fx, STEREO_BASELINE_M, ckpt, cfg.device)
+
+
+def make_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | None, device: str) -> DisparityFn:
+    """The stereo matcher `sgbm` (OpenCV SGBM for this fx and baseline) or `net` (the network of stereo_ckpt)."""
+    if kind == "sgbm":
         from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
-        from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
 
         sgbm_cfg = SGBMConfig()
 
         def sgbm(left: np.ndarray, right: np.ndarray) -> np.ndarray:
-            return sgbm_disparity(left, right, sgbm_cfg, fx_px=intr.fx, baseline_m=STEREO_BASELINE_M)
+            return sgbm_disparity(left, right, sgbm_cfg, fx_px=fx_px, baseline_m=baseline_m)
         return sgbm
     from sempnbv_cli.models.stereo.inference import load_stereo_predictor
 
-    predictor = load_stereo_predictor(resolve_stereo_checkpoint(cfg), cfg.device)
-    return predictor.predict
+    return load_stereo_predictor(stereo_ckpt, device).predict
 
 
 def resolve_stereo_checkpoint(cfg: NBVConfig) -> str:

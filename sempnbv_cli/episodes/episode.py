@@ -63,7 +63,7 @@ def episode_views(planner: Planner, default_views: int) -> int:
     return int(n) if isinstance(n, int) and n >= 1 else int(default_views)
 
 
-def _plain_info(info: dict[str, Any]) -> dict[str, Any]:
+def plain_info(info: dict[str, Any]) -> dict[str, Any]:
     """JSON-safe planner diagnostics: scalars and short lists only (long per-candidate arrays are dropped)."""
     out: dict[str, Any] = {}
     for k, v in info.items():
@@ -235,7 +235,7 @@ def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, s
         row.update({"reachable": bool(reachable), "moved": bool(moved), "ik_ok": ik_ok})
         row["wall_s"] = time.perf_counter() - t_view
         rows.append(row)
-        entry = _plain_info(info)
+        entry = plain_info(info)
         if predicted is not None:
             entry["predicted_points"] = int(np.asarray(predicted).reshape(-1, 3).shape[0])
         infos.append(entry)

@@ -56,3 +56,17 @@ class FusedCloud:
         xyz = self._sum_xyz / np.maximum(counts, 1)[:, None]
         semantic = np.argmax(self._votes, axis=1).astype(np.uint8)   # argmax takes the first maximum
         return LabeledPoints(xyz, semantic, np.full(len(xyz), self.instance, np.uint16))
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The accumulators (keys (M,) int64, sum_xyz (M,3) float64, votes (M,4) int64), to save and restore
+        exactly (robot sessions)."""
+        return {"keys": self.keys, "sum_xyz": self._sum_xyz, "votes": self._votes}
+
+    @classmethod
+    def from_state(cls, voxel_m: float, instance: int, state: dict[str, np.ndarray]) -> FusedCloud:
+        """The cloud that `state()` saved: adding the same frames afterwards gives the same bits."""
+        cloud = cls(voxel_m, instance)
+        cloud.keys = np.asarray(state["keys"], np.int64)
+        cloud._sum_xyz = np.asarray(state["sum_xyz"], np.float64).reshape(-1, 3)
+        cloud._votes = np.asarray(state["votes"], np.int64).reshape(-1, N_LABELS)
+        return cloud
