@@ -137,7 +137,7 @@ def _import_bag(
     with user_errors(ctx):
         bag_cfg = BAG_FLAGS.load(config, set_, overrides or {})
         fuse_cfg = BAG_FUSE_FLAGS.load(config, set_, overrides or {})
-        from sempnbv_cli.io.rosbag import import_bag
+        from sempnbv_cli.robot.rosbag import import_bag
 
         res = import_bag(bag, session, bag_cfg, fuse_cfg)
         out_console.print(f"{res.fused} captures fused, {res.duplicates} already in the session; cloud: "

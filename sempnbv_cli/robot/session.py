@@ -290,7 +290,7 @@ class Session:
         from (for errors); `files` are input files copied into the capture folder. Everything is checked before
         anything is written; a call repeating the last capture is a no-op (a retried command)."""
         names = names or {}
-        cap = _check_capture(T_world_cam, K, dict(depth_m=depth_m, disparity_px=disparity_px, left=left,
+        cap = check_capture(T_world_cam, K, dict(depth_m=depth_m, disparity_px=disparity_px, left=left,
                                                    right=right, semantic=semantic, target_mask=target_mask,
                                                    obstacle_mask=obstacle_mask), names)
         depth = self._depth(cap)
@@ -554,7 +554,7 @@ def _points(arrays: dict[str, np.ndarray], T: np.ndarray, K: np.ndarray) -> tupl
     return pts, (np.zeros((0, 3)) if obstacle is None else obstacle_points(depth, K, T, obstacle))
 
 
-def _check_capture(T: Any, K: Any, images: dict[str, Any], names: dict[str, str]) -> dict[str, Any]:
+def check_capture(T: Any, K: Any, images: dict[str, Any], names: dict[str, str]) -> dict[str, Any]:
     """Validate one capture's inputs (nothing written yet): a rigid pose, K, one depth source, one image size,
     a non-empty target mask. Returns T, K, the images as arrays and `source`."""
     label = {k: names.get(k, k) for k in (*images, "T_world_cam", "K")}
