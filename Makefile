@@ -66,6 +66,7 @@ bench: setup
 	$(BIN)/python bench/bench_datasets.py
 	$(BIN)/python bench/bench_completion.py
 	$(BIN)/python bench/bench_robot.py
+	$(BIN)/python bench/bench_plan_view.py
 	$(BIN)/python bench/bench_hpr.py
 	$(BIN)/python bench/bench_nbv.py
 	$(BIN)/python bench/bench_stereo.py

@@ -448,7 +448,7 @@ class Session:
                                      f"(plan_view.views, or {planner.name}'s own count) is complete")
                 rng = self._planner_rng(cfg, planner.name, step)
                 ctx = plan_context(planner, step, n_views, centre, cfg.radius_m, self.cloud().points(), poses,
-                                   reach, rng, cfg.options, completer or _completer(planner, cfg),
+                                   reach, rng, cfg.options, completer or plan_completer(planner, cfg),
                                    self._intrinsics(), (self._state or self._load_state()).obstacles)
                 T, plan_s, timings, info, predicted = call_planner(planner, ctx)
                 rng_state = rng.bit_generator.state
@@ -589,7 +589,7 @@ def check_capture(T: Any, K: Any, images: dict[str, Any], names: dict[str, str])
     return {"T": T, "K": K, **arr, "source": ref}
 
 
-def _completer(planner: Any, cfg: PlanViewConfig) -> Any | None:
+def plan_completer(planner: Any, cfg: PlanViewConfig) -> Any | None:
     """The completion a planner needs (model: cfg.ckpt or the shipped checkpoint; none: the observed cloud)."""
     if not getattr(planner, "needs_completer", False):
         return None
