@@ -70,7 +70,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "plan_view.json")
     args = ap.parse_args()
     cfg = load_stage_config(NBVConfig, "nbv", args.config)
-    results: dict = {"machine": platform.processor() or platform.machine(), "config": str(args.config),
+    results: dict = {"machine": platform.processor() or platform.machine(), "config": args.config.name,
                      "width_px": cfg.width_px, "height_px": cfg.height_px, "views": args.views, "planners": {}}
     with tempfile.TemporaryDirectory() as tmp:
         session, centre = _session(cfg, Path(tmp) / "session", args.views)
