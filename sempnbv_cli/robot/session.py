@@ -9,12 +9,11 @@ points (x right, y down, z forward) to the world; `K` (3,3) px with pixel centre
 
     session = Session.open("runs/session")                 # created on first use
     cfg = PlanViewConfig(planner="semp", centre_m=[0.0, 0.0, 0.15])
-    view = session.plan(cfg)                               # step 0: the top-down view above the plant point
-    for _ in range(7):
+    for step in range(cfg.views):
+        view = session.plan(cfg)                           # step 0: the top-down view above the plant point
         robot.move_joints(view.q_rad)                      # xArm6 IK (None with use_arm off: move to T_world_cam)
         depth_m, labels, mask = robot.capture()            # (H,W) m, (H,W) uint8 organ ids, (H,W) bool target
         session.fuse(view.T_world_cam, K, depth_m=depth_m, semantic=labels, target_mask=mask)
-        view = session.plan(cfg)                           # view.moved False: no reachable candidate
     cloud = session.cloud().points()                       # LabeledPoints, world frame
 
 When no candidate is reachable, `plan` returns the last captured pose with `moved = False` and the loop simply
