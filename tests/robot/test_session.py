@@ -192,3 +192,16 @@ def test_disparity_and_depth_give_the_same_capture(tmp_path):
     a = Session.open(tmp_path / "a").fuse(**c, depth_m=depth)
     b = Session.open(tmp_path / "b").fuse(**c, disparity_px=disparity)
     assert a.n_points == b.n_points and abs(a.fused_points - b.fused_points) <= a.fused_points // 50
+
+
+def test_a_stereo_pair_is_matched_with_sgbm_to_the_depth_of_its_shift(tmp_path):
+    import cv2
+
+    rng = np.random.default_rng(0)
+    left = cv2.GaussianBlur(np.repeat(rng.integers(0, 255, (60, 80, 1)).astype(np.uint8), 3, axis=2), (3, 3), 0)
+    Kx = np.array([[80.0, 0.0, 40.0], [0.0, 80.0, 30.0], [0.0, 0.0, 1.0]])
+    s = Session.open(tmp_path / "s")
+    res = s.fuse(look_at(np.array([0.0, 0.0, 0.5]), np.zeros(3)), Kx, left=left, right=np.roll(left, -6, axis=1))
+    depth = np.load(tmp_path / "s" / "captures" / "0000" / "depth.npy")
+    assert res.n_points > 1000
+    assert abs(np.median(depth[depth > 0]) - 80 * 0.0381 / 6) < 0.01
