@@ -45,10 +45,12 @@ $(STAMP): pyproject.toml
 
 # The main job: even-space (8 and 20 images), the volumetric planner, WholeNBV and SimNBV with 8 images on the 12
 # test plants of the built-in test scene (GT depth, shipped completion model, 1280 × 720), then the report (with
-# the shipped models' Table I and Table II). SemP-NBV (the slowest planner) is in make reproduce-paper.
+# the shipped models' Table I and Table II). SemP-NBV (the slowest planner) is in make reproduce-paper. The
+# visibility pass (81 extra renders per plant, for visible-GT coverage and the greedy bounds) is left to
+# make eval-planning and make reproduce-paper.
 demo: setup
 	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --planner even:11,even:4,volumetric,whole,sim \
-		--out $(DEMO_OUT)/nbv
+		--set nbv.visibility=false --out $(DEMO_OUT)/nbv
 	$(BIN)/sempnbv report $(DEMO_OUT)/nbv data/models/completion_tiny_eval data/models/stereo_tiny_eval \
 		--out $(DEMO_OUT)/report
 	@echo "demo report: $(DEMO_OUT)/report/report.html (Markdown twin report.md; fused clouds under $(DEMO_OUT)/nbv/clouds)"

@@ -56,6 +56,14 @@ class PlannerOptions(_Strict):
     sim_organ_weight: float = Field(1.0, ge=0.0, le=4.0, description="sim planner: organ weight exponent; a "
                                     "target of an organ holding a share s of the observed voxels weighs "
                                     "(1 / (n_organs · s)) ** this (0 = every voxel alike)")
+    sim_missing_aims: int = Field(0, ge=0, le=8, description="sim planner: aim points besides the plant point, the "
+                                  "centroids of this many weighted clusters of what is still missing (each adds "
+                                  "the full set of directions × radii; oracle:rich keeps the plant point alone)")
+    sim_organ_weight_max: float = Field(4.0, ge=1.0, le=100.0, description="sim planner: organ weights are clipped "
+                                        "to 1/this … this")
+    sim_predicted_voxel_m: float = Field(0.002, gt=0.0, le=0.02, description="sim planner: voxel of the "
+                                         "predicted-missing targets (the metric's finest), so that surface "
+                                         "missing inside a partly observed map voxel still counts")
     sim_predicted_weight: float = Field(1.0, ge=0.0, le=10.0, description="sim planner: weight of a predicted "
                                         "missing voxel against an unknown frontier voxel")
     sim_max_targets: int = Field(6000, ge=100, le=100000, description="sim planner: targets scored per view "

@@ -34,7 +34,7 @@ def pixel_indices_batch(xyz_world: np.ndarray, K: np.ndarray, T_world_cam: np.nd
     T = np.asarray(T_world_cam, np.float64).reshape(-1, 4, 4)
     R, t = T[:, :3, :3], T[:, :3, 3]
     p = np.asarray(xyz_world, np.float64).reshape(-1, 3)
-    cam = (np.einsum("nk,ckj->cnj", p, R) - np.einsum("ck,ckj->cj", t, R)[:, None, :]).astype(np.float32)
+    cam = (np.matmul(p[None], R) - np.matmul(t[:, None, :], R)).astype(np.float32)
     x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
     ok = (z > near_m) & (z < far_m)
     zs = np.where(ok, z, 1.0)

@@ -135,20 +135,41 @@ def rich_candidates(aims_xyz: np.ndarray, radii_m: tuple[float, ...] | list[floa
                           np.tile(np.arange(n_dir), len(aims) * len(radii)))
 
 
+def weighted_centroids(xyz: np.ndarray, weight: np.ndarray, k: int, iterations: int = 10) -> np.ndarray:
+    """Centres (≤ k,3) m of k weighted clusters of the points (N,3) m (Lloyd's k-means, weights (N,) ≥ 0), seeded
+    deterministically: the heaviest point, then each next seed the point farthest from the seeds so far."""
+    xyz, w = np.asarray(xyz, np.float64).reshape(-1, 3), np.asarray(weight, np.float64).reshape(-1)
+    if k <= 0 or len(xyz) == 0 or w.sum() <= 0:
+        return np.zeros((0, 3))
+    seeds = [int(np.argmax(w))]
+    d = np.linalg.norm(xyz - xyz[seeds[0]], axis=1)
+    for _ in range(1, min(k, len(xyz))):
+        seeds.append(int(np.argmax(d)))
+        d = np.minimum(d, np.linalg.norm(xyz - xyz[seeds[-1]], axis=1))
+    centres = xyz[seeds]
+    for _ in range(iterations):
+        label = cKDTree(centres).query(xyz)[1]
+        mass = np.bincount(label, w, len(centres))
+        sums = np.stack([np.bincount(label, w * xyz[:, j], len(centres)) for j in range(3)], axis=1)
+        keep = mass > 0
+        centres = sums[keep] / mass[keep, None]
+    return centres
+
+
 def min_camera_z(observed_xyz: np.ndarray) -> float:
     """Lowest admissible camera height (world z, m): above GROUND_CLEARANCE_M and the lowest observed point."""
     xyz = np.asarray(observed_xyz).reshape(-1, 3)
     return max(GROUND_CLEARANCE_M, float(xyz[:, 2].min())) if len(xyz) else GROUND_CLEARANCE_M
 
 
-def admissible_rich(centre_xyz: np.ndarray, radii_m: list[float], observed_xyz: np.ndarray,
+def admissible_rich(aims_xyz: np.ndarray, radii_m: list[float], observed_xyz: np.ndarray,
                     clearance_of: Callable[[np.ndarray], np.ndarray], clearance_m: float
                     ) -> tuple[RichCandidates, np.ndarray, np.ndarray]:
-    """The rich candidates around the plant point (3,) m, and per candidate (K,) bool: is its camera above the
-    pot (`min_camera_z` of the observed cloud), and does it keep `clearance_m` from the obstacles, whose distance
-    from camera centres (K,3) `clearance_of` gives (K,) m (observed points for a planner, true meshes for the
-    oracle: the same rule on different knowledge)."""
-    cands = rich_candidates(np.asarray(centre_xyz, np.float64)[None], radii_m)
+    """The rich candidates around the aim points (A,3) m (the plant point first), and per candidate (K,) bool:
+    is its camera above the pot (`min_camera_z` of the observed cloud), and does it keep `clearance_m` from the
+    obstacles, whose distance from camera centres (K,3) `clearance_of` gives (K,) m (observed points for a
+    planner, true meshes for the oracle: the same rule on different knowledge)."""
+    cands = rich_candidates(np.asarray(aims_xyz, np.float64).reshape(-1, 3), radii_m)
     high = cands.eyes_xyz[:, 2] > min_camera_z(observed_xyz)
     clear = np.asarray(clearance_of(cands.eyes_xyz)) >= clearance_m
     return cands, high, clear

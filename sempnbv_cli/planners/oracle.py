@@ -58,7 +58,7 @@ def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions) -> tuple[n
     and which are admissible: above the lowest observed point and `clearance_m` from the true plant surfaces."""
     if ctx.true_clearance_m is None:
         raise ValueError("oracle:rich needs ctx.true_clearance_m (the true meshes' distance)")
-    cands, high, clear = admissible_rich(ctx.centre_world, options.candidate_radii_m, ctx.observed.xyz,
+    cands, high, clear = admissible_rich(ctx.centre_world[None], options.candidate_radii_m, ctx.observed.xyz,
                                          ctx.true_clearance_m, options.clearance_m)
     return cands.T_world_cam, [cands.label(i) for i in range(len(cands))], clear & high
 

@@ -31,17 +31,15 @@ from scipy.spatial import cKDTree
 
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.backproject import pixel_indices_batch
-from sempnbv_cli.geometry.voxels import pack_voxel_indices, unique_voxel_keys, unpack_voxel_keys, voxel_keys
+from sempnbv_cli.geometry.voxels import pack_voxel_indices, unique_voxel_keys, voxel_centres, voxel_keys
 from sempnbv_cli.planners.base import PlanContext, PlanResult
-from sempnbv_cli.planners.candidates import RichCandidates, admissible_rich, obstacle_distance
+from sempnbv_cli.planners.candidates import RichCandidates, admissible_rich, obstacle_distance, weighted_centroids
 from sempnbv_cli.planners.prediction import completion_input, predict_complete, predicted_new_points
-from sempnbv_cli.planners.volumetric import OccupancyMap
+from sempnbv_cli.planners.volumetric import HIT_TOLERANCE_VOXELS, OccupancyMap
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
 
 #: The metric's voxel (2 mm): the pixel-density weight asks whether such a voxel would get a pixel.
 DENSITY_VOXEL_M = 0.002
-#: Organ weights are clipped to this range.
-ORGAN_WEIGHT_RANGE = (0.25, 4.0)
 #: Neighbours for the surface normals of the occupied voxels.
 NORMAL_NEIGHBOURS = 10
 #: Depth range of the simulated capture (m), as the sensor's truncation.
@@ -53,12 +51,15 @@ SIM_REFINED = 24
 
 @dataclass
 class Targets:
-    """What a view may still add: voxel centres xyz (T,3) m, weight (T,) and unit normals (T,3); the occupancy
-    map; the predicted-missing voxel centres (P,3) m; counts for the diagnostics."""
+    """What a view may still add: voxel centres xyz (T,3) m (the frontier, then the predicted-missing ones),
+    weight (T,) and unit normals (T,3); the occupancy map; the predicted-missing voxel centres (P,3) m; counts
+    for the diagnostics."""
 
     xyz: np.ndarray
     weight: np.ndarray
     normal: np.ndarray
+    #: (T,) m: a ray reaches its target when nothing is hit until this far short of it
+    tolerance_m: np.ndarray
     omap: OccupancyMap
     #: the observed and the predicted voxels as ray-castable cubes (what hides a target), one map each: the
     #: observed map is the carving map, so only the few predicted voxels need a scene of their own
@@ -68,13 +69,14 @@ class Targets:
     n_predicted: int
 
 
-def organ_weights(semantic: np.ndarray, exponent: float) -> dict[int, float]:
-    """Weight per organ id of the observed voxels' labels (N,): (1 / (n_organs · share)) ** exponent, clipped."""
+def organ_weights(semantic: np.ndarray, exponent: float, max_weight: float = 4.0) -> dict[int, float]:
+    """Weight per organ id of the observed voxels' labels (N,): (1 / (n_organs · share)) ** exponent, clipped to
+    1/max_weight … max_weight."""
     labels, counts = np.unique(np.asarray(semantic), return_counts=True)
     if len(labels) == 0 or exponent == 0:
         return {int(lab): 1.0 for lab in labels}
     share = counts / counts.sum()
-    w = np.clip((1.0 / (len(labels) * share)) ** exponent, *ORGAN_WEIGHT_RANGE)
+    w = np.clip((1.0 / (len(labels) * share)) ** exponent, 1.0 / max_weight, max_weight)
     return {int(lab): float(x) for lab, x in zip(labels, w)}
 
 
@@ -129,41 +131,55 @@ def voxel_labels(keys: np.ndarray, semantic: np.ndarray) -> tuple[np.ndarray, np
     return occupied, np.argmax(votes, axis=1)
 
 
+def predicted_missing(pn_xyz: np.ndarray, observed_xyz: np.ndarray, omap: OccupancyMap, cams_xyz: np.ndarray,
+                      voxel_m: float) -> np.ndarray:
+    """Centres (P,3) m of the `voxel_m` voxels of P_n (N,3) m that hold no observed point and that no ray of a
+    captured camera (C,3) m went through (predicted surface that the captures contradict is dropped)."""
+    if len(pn_xyz) == 0:
+        return np.zeros((0, 3))
+    keys = unique_voxel_keys(pn_xyz, voxel_m)
+    keys = keys[~np.isin(keys, unique_voxel_keys(observed_xyz, voxel_m), assume_unique=True)]
+    xyz = voxel_centres(keys, voxel_m)
+    if len(xyz) and len(cams_xyz):
+        xyz = xyz[~omap.reaches(cams_xyz, xyz).any(axis=0)]
+    return xyz
+
+
 def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, organ_exponent: float,
                  free_space: FreeSpace | None = None) -> Targets:
-    """The unknown frontier and the predicted-missing voxels of `ctx.observed`, weighted and with normals."""
+    """The unknown frontier (map voxels) and the predicted-missing voxels (`sim_predicted_voxel_m`) of
+    `ctx.observed`, weighted, with normals and ray tolerances."""
     v = options.sim_voxel_m
     obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
     occ_keys, occ_sem = voxel_labels(voxel_keys(obs, v), ctx.observed.semantic)
     omap = OccupancyMap(obs, v, occupied_keys=occ_keys)
     cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)[:, :3, 3]
-    frontier = (free_space or FreeSpace()).frontier(omap, cams)
-    pred = np.zeros((0, 3), np.int64)
-    if len(pn_xyz):
-        keys = unique_voxel_keys(pn_xyz, v)
-        keys = keys[~np.isin(keys, occ_keys, assume_unique=True)]
-        pred = unpack_voxel_keys(keys)
-        if len(pred):    # predicted surface that a captured ray went through is contradicted by observation
-            pred = pred[~omap.reaches(cams, omap.centres_m(pred)).any(axis=0)]
-    fkeys, pkeys = pack_voxel_indices(frontier), pack_voxel_indices(pred)
-    keys = np.union1d(fkeys, pkeys)
-    weight = np.where(np.isin(keys, pkeys), options.sim_predicted_weight, 1.0)
-    weight = np.where(np.isin(keys, fkeys), np.maximum(weight, 1.0), weight)
-    xyz = omap.centres_m(unpack_voxel_keys(keys))
+    frontier = omap.centres_m((free_space or FreeSpace()).frontier(omap, cams))
+    pred = predicted_missing(pn_xyz, obs, omap, cams, options.sim_predicted_voxel_m)
+    pred_map_keys = unique_voxel_keys(pred, v) if len(pred) else np.zeros(0, np.int64)
+    inside = np.isin(pred_map_keys, occ_keys, assume_unique=True)
+    # a predicted voxel inside a partly observed map voxel sits behind that cube's face: its rays may end up
+    # to the cube's diagonal short of it
+    tolerance = np.concatenate([np.full(len(frontier), HIT_TOLERANCE_VOXELS * v),
+                                np.where(np.isin(voxel_keys(pred, v), occ_keys), np.sqrt(3.0) * v,
+                                         HIT_TOLERANCE_VOXELS * v)])
+    xyz = np.vstack([frontier, pred])
+    weight = np.concatenate([np.ones(len(frontier)), np.full(len(pred), options.sim_predicted_weight)])
     occ_xyz = omap.centres_m(omap.occupied_ijk)
     normals = np.tile([0.0, 0.0, 1.0], (len(xyz), 1))
     if len(xyz) and len(occ_xyz):
         occ_tree = cKDTree(occ_xyz)
         nearest = occ_tree.query(xyz)[1]
         lookup = np.zeros(int(occ_sem.max()) + 1)
-        for label, w in organ_weights(occ_sem, organ_exponent).items():
+        for label, w in organ_weights(occ_sem, organ_exponent, options.sim_organ_weight_max).items():
             lookup[label] = w
         weight = weight * lookup[occ_sem[nearest]]
         # normals only of the occupied voxels that some target is nearest to
         used, back = np.unique(nearest, return_inverse=True)
         normals = voxel_normals(occ_xyz, used, occ_tree)[back]
-    blockers = (omap, OccupancyMap(None, v, occupied_keys=pkeys)) if len(pred) else (omap,)
-    return Targets(xyz, weight, normals, omap, blockers, omap.centres_m(pred), len(frontier), len(pred))
+    new_blockers = pred_map_keys[~inside]
+    blockers = (omap, OccupancyMap(None, v, occupied_keys=new_blockers)) if len(new_blockers) else (omap,)
+    return Targets(xyz, weight, normals, tolerance, omap, blockers, pred, len(frontier), len(pred))
 
 
 def subsample(n: int, m: int) -> np.ndarray:
@@ -192,14 +208,18 @@ def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsi
     if len(cands) == 0 or len(targets.xyz) == 0:
         return np.zeros(len(cands))
     pick = subsample(len(targets.xyz), max_targets)
-    t_xyz, t_w, t_n = targets.xyz[pick], targets.weight[pick], targets.normal[pick]
+    t_xyz, t_w, t_n, t_tol = targets.xyz[pick], targets.weight[pick], targets.normal[pick], targets.tolerance_m[pick]
     pix, depth = pixel_indices_batch(t_xyz, intr.K, cands.T_world_cam, intr.width_px, intr.height_px, NEAR_M, FAR_M)
     seen = pix >= 0
     c, t = np.nonzero(seen)
     for blocker in targets.blockers:
-        seen[c, t] &= blocker.reaches_pairs(cands.eyes_xyz[c], t_xyz[t])
-    ray = t_xyz[None] - cands.eyes_xyz[:, None]
-    cos = np.abs(np.einsum("ctj,tj->ct", ray, t_n)) / np.maximum(np.linalg.norm(ray, axis=2), 1e-9)
+        seen[c, t] &= blocker.reaches_pairs(cands.eyes_xyz[c], t_xyz[t], t_tol[t])
+    # |(t − e) · n| / |t − e| for every candidate e and target t, from inner products (no (C,T,3) array)
+    eyes = cands.eyes_xyz
+    dot = np.einsum("tj,tj->t", t_xyz, t_n)[None] - eyes @ t_n.T
+    dist2 = (np.einsum("tj,tj->t", t_xyz, t_xyz)[None] - 2.0 * (eyes @ t_xyz.T)
+             + np.einsum("cj,cj->c", eyes, eyes)[:, None])
+    cos = np.abs(dot) / np.sqrt(np.maximum(dist2, 1e-18))
     density = np.minimum(1.0, (DENSITY_VOXEL_M * intr.fx / np.maximum(depth, 1e-3)) ** 2 * cos)
     return (seen * density) @ t_w * (len(targets.xyz) / len(pick))
 
@@ -224,7 +244,9 @@ class SimNBVPlanner:
         obstacles = [targets.omap.centres_m(targets.omap.occupied_ijk), targets.predicted_xyz]
         if ctx.obstacles_xyz is not None:
             obstacles.append(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3))
-        cands, high, clear = admissible_rich(ctx.centre_world, self.options.candidate_radii_m, ctx.observed.xyz,
+        aims = np.vstack([np.asarray(ctx.centre_world, np.float64).reshape(1, 3),
+                          weighted_centroids(targets.xyz, targets.weight, self.options.sim_missing_aims)])
+        cands, high, clear = admissible_rich(aims, self.options.candidate_radii_m, ctx.observed.xyz,
                                              obstacle_distance(np.vstack(obstacles), self.options.clearance_m),
                                              self.options.clearance_m)
         return cands.subset(high & clear), {"n_candidates": len(cands), "n_low": int((~high).sum()),

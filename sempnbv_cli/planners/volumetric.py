@@ -89,16 +89,19 @@ class OccupancyMap:
         C, N = len(eyes), len(targets)
         return self.reaches_pairs(np.repeat(eyes, N, axis=0), np.tile(targets, (C, 1))).reshape(C, N)
 
-    def reaches_pairs(self, eyes_m: np.ndarray, targets_m: np.ndarray) -> np.ndarray:
-        """(P,) bool: does the ray from eyes_m[p] (P,3) m reach targets_m[p] (P,3) m before any occupied voxel."""
+    def reaches_pairs(self, eyes_m: np.ndarray, targets_m: np.ndarray,
+                      tolerance_m: float | np.ndarray | None = None) -> np.ndarray:
+        """(P,) bool: does the ray from eyes_m[p] (P,3) m reach targets_m[p] (P,3) m before any occupied voxel, up
+        to `tolerance_m` (scalar or (P,)) short of it (default HIT_TOLERANCE_VOXELS voxels)."""
         eyes, targets = np.asarray(eyes_m, float).reshape(-1, 3), np.asarray(targets_m, float).reshape(-1, 3)
         if len(self.occupied_ijk) == 0 or len(targets) == 0:
             return np.ones(len(targets), dtype=bool)
+        tol = HIT_TOLERANCE_VOXELS * self.voxel_m if tolerance_m is None else np.asarray(tolerance_m, float)
         d = targets - eyes
         dist = np.linalg.norm(d, axis=1)
-        # each ray ends at t = 1, HIT_TOLERANCE short of its target: an occlusion query (any hit, early exit) is
+        # each ray ends at t = 1, the tolerance short of its target: an occlusion query (any hit, early exit) is
         # cheaper than the closest hit
-        short = np.maximum(dist - HIT_TOLERANCE_VOXELS * self.voxel_m, 0.0) / np.maximum(dist, 1e-12)
+        short = np.maximum(dist - tol, 0.0) / np.maximum(dist, 1e-12)
         rays = np.concatenate([eyes - self._anchor_m, d * short[:, None]], axis=1).astype(np.float32)
         hit = self._scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=1.0, nthreads=RAY_THREADS)
         return ~hit.numpy().astype(bool)

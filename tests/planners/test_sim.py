@@ -6,7 +6,7 @@ import pytest
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.planners.base import PlanContext
-from sempnbv_cli.planners.candidates import clearance_ok, rich_candidates, view_directions
+from sempnbv_cli.planners.candidates import clearance_ok, rich_candidates, view_directions, weighted_centroids
 from sempnbv_cli.planners.completers import ObservedCompleter, TruthCompleter, make_completer
 from sempnbv_cli.planners.sim import SimNBVPlanner, organ_weights, voxel_labels
 from sempnbv_cli.sensors.intrinsics import rpi_cam3_wide
@@ -58,6 +58,30 @@ def test_sim_never_chooses_a_pose_that_violates_the_clearance():
     assert eye[2] > observed[:, 2].min()                            # above the pot
     # the view looks at the unseen lower half: its camera is below the observed cap's centre
     assert res.T_world_cam[2, 2] > -0.99
+
+
+def test_weighted_centroids_find_the_heavy_clusters():
+    rng = np.random.default_rng(4)
+    a, b = rng.normal([0.1, 0, 0.2], 0.005, (300, 3)), rng.normal([-0.1, 0.05, 0.3], 0.005, (100, 3))
+    light = rng.normal([0, -0.1, 0.1], 0.005, (100, 3))
+    xyz = np.vstack([a, b, light])
+    w = np.concatenate([np.ones(400), np.full(100, 1e-6)])
+    # the light cluster pulls its own centre but the heavy ones keep theirs
+    centres = weighted_centroids(xyz, w, 3)
+    for blob in (a, b):
+        assert np.linalg.norm(centres - blob.mean(axis=0), axis=1).min() < 1e-3
+    assert len(weighted_centroids(xyz, np.zeros(500), 2)) == 0 and len(weighted_centroids(xyz, w, 0)) == 0
+
+
+def test_missing_aims_add_candidates_aimed_at_what_is_missing_and_keep_the_clearance():
+    top_half = fibonacci_sphere(3000, 0.08)
+    observed = top_half[top_half[:, 2] > CENTRE[2]]
+    obstacles = np.random.default_rng(1).uniform([0.05, -0.45, 0.0], [0.6, 0.45, 0.8], (20000, 3))
+    planner = SimNBVPlanner(None, PlannerOptions(sim_missing_aims=2))
+    res = planner.plan(_context(observed, obstacles, completer=FakeCompleter(fibonacci_sphere(2000, 0.08))))
+    assert res.info["n_candidates"] == 3 * 3 * len(view_directions())
+    eye = res.T_world_cam[:3, 3]
+    assert np.linalg.norm(np.vstack([observed, obstacles]) - eye, axis=1).min() >= PlannerOptions().clearance_m
 
 
 def test_sim_returns_none_when_every_candidate_is_blocked_or_unreachable():
