@@ -64,6 +64,27 @@ class PlannerOptions(_Strict):
                                  "best view's predicted gain is below this share of the observed voxels")
 
 
+class StereoFilters(_Strict):
+    """What the fusion keeps of stereo depth (docs/stereo.md, trustworthy fusion); ground-truth depth ignores
+    these. Each step is off at 0."""
+
+    enabled: bool = Field(True, description="apply the filters below to stereo captures (false: keep every "
+                          "matched pixel, as before)")
+    lr_max_diff_px: float = Field(1.0, ge=0.0, le=16.0, description="left-right consistency: match the "
+                                  "mirrored pair too and keep a disparity where the right view agrees within "
+                                  "this many px (0 = off; doubles the matching time)")
+    net_max_spread_px: float = Field(0.0, ge=0.0, le=64.0, description="depth_source net: drop pixels whose "
+                                     "initial disparity distribution (the geometry volume's softmax) has a "
+                                     "standard deviation above this, px (0 = off)")
+    flying_max_rel_step: float = Field(0.02, ge=0.0, le=1.0, description="flying pixels: drop a pixel when a "
+                                       "neighbour's depth differs by more than this share of its own (0 = off)")
+    flying_radius_px: int = Field(1, ge=1, le=8, description="flying pixels: neighbourhood radius, px")
+    min_views: int = Field(2, ge=1, le=16, description="multi-view consistency: a fused voxel counts once this "
+                           "many distinct views put a point into its consistency cell (1 = off)")
+    consistency_voxel_m: float = Field(0.004, gt=0.0, le=0.05, description="multi-view consistency: side of the "
+                                       "world-anchored cell in which views must agree (a multiple of fuse_voxel_m)")
+
+
 class ArmConfig(_Strict):
     """xArm6 mounted upside down above the plant centre (docs/robot.md)."""
 
@@ -111,5 +132,6 @@ class NBVConfig(_Strict):
     address: str | None = Field(None, description="Dask scheduler tcp://HOST:PORT for executor dask (default: a "
                                 "local cluster of `workers` processes); its workers must see the run folder")
     retries: int = Field(2, ge=0, le=10, description="re-runs of a failed unit before the run reports it")
+    stereo_filters: StereoFilters = StereoFilters()
     options: PlannerOptions = PlannerOptions()
     arm: ArmConfig = ArmConfig()

@@ -23,6 +23,7 @@ from sempnbv_cli.errors import ConfigError
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.models.stereo.predict_io import DEFAULT_STEREO_CKPT
 from sempnbv_cli.render.backends import make_renderer
+from sempnbv_cli.sensors.depth_filters import trusted_disparity
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics, intrinsics_preset
 from sempnbv_cli.sensors.stereo import depth_from_disparity
 
@@ -39,9 +40,24 @@ def check_depth_source(cfg: NBVConfig) -> None:
 
 def make_disparity_fn(cfg: NBVConfig) -> DisparityFn | None:
     """The stereo matcher of `cfg.depth_source` (None for `gt`): SGBM with the camera's fx and the rig's
-    baseline, or the learned network from `cfg.stereo_ckpt` (default: the shipped model)."""
+    baseline, or the learned network from `cfg.stereo_ckpt` (default: the shipped model), followed by the
+    per-pixel filters of `cfg.stereo_filters` (sensors.depth_filters) when they are enabled."""
     if cfg.depth_source == "gt":
         return None
+    matcher = _matcher(cfg)
+    f = cfg.stereo_filters
+    if not f.enabled:
+        return matcher
+
+    def filtered(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        return trusted_disparity(matcher, left, right, f.lr_max_diff_px, f.flying_max_rel_step,
+                                 f.flying_radius_px)
+    return filtered
+
+
+def _matcher(cfg: NBVConfig) -> DisparityFn:
+    """The raw matcher of a stereo `cfg.depth_source`; the network drops its ambiguous pixels itself when
+    `stereo_filters.net_max_spread_px` is set."""
     intr = episode_intrinsics(cfg)
     if cfg.depth_source == "sgbm":
         from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
@@ -55,7 +71,14 @@ def make_disparity_fn(cfg: NBVConfig) -> DisparityFn | None:
     from sempnbv_cli.models.stereo.inference import load_stereo_predictor
 
     predictor = load_stereo_predictor(resolve_stereo_checkpoint(cfg), cfg.device)
-    return predictor.predict
+    max_spread = cfg.stereo_filters.net_max_spread_px if cfg.stereo_filters.enabled else 0.0
+    if max_spread <= 0:
+        return predictor.predict
+
+    def confident(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        disparity, spread = predictor.predict_with_spread(left, right)
+        return np.where(spread <= max_spread, disparity, np.nan).astype(np.float32)
+    return confident
 
 
 def resolve_stereo_checkpoint(cfg: NBVConfig) -> str:

@@ -130,8 +130,10 @@ class _Loop:
         """Ask the planner for view `step`: (pose or None, plan_s, timings, info, predicted cloud)."""
         planner = self.planner
         needs_gt = getattr(planner, "needs_ground_truth", False)
+        # before two views agree on anything (multi-view consistency), a planner sees the first view unfiltered
+        observed = self.fused.points() if len(self.fused) else self.fused.points(kept_only=False)
         ctx = PlanContext(step=step, n_views=self.n_views, centre_world=self.centre.copy(),
-                          radius_m=self.cfg.radius_m, observed=self.fused.points(),
+                          radius_m=self.cfg.radius_m, observed=observed,
                           captured_T_world_cam=np.stack(self.poses), is_reachable=self.reach, rng=self.rng_plan,
                           options=self.cfg.options,
                           completer=self.completer if getattr(planner, "needs_completer", False) else None,
@@ -148,6 +150,14 @@ class _Loop:
                 timings[k] = float(v)
         T = None if res.T_world_cam is None else np.asarray(res.T_world_cam, np.float64)
         return T, plan_s, timings, dict(res.info or {}), res.predicted_xyz
+
+
+def episode_fusion(cfg: NBVConfig, instance: int) -> FusedCloud:
+    """The episode's fused cloud: multi-view consistency (`stereo_filters.min_views`) for stereo depth with the
+    filters enabled, every voxel for ground-truth depth."""
+    f = cfg.stereo_filters
+    min_views = f.min_views if cfg.depth_source != "gt" and f.enabled else 1
+    return FusedCloud(cfg.fuse_voxel_m, instance, min_views, f.consistency_voxel_m)
 
 
 def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, spec: PlannerSpec, seed: int,
@@ -174,7 +184,7 @@ def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, s
     # seeded by the planner's name, not the label: GT- and stereo-depth episodes take the same random draws
     loop = _Loop(cfg, planner, camera, centre, episode_views(planner, cfg.views),
                  ReachabilityMemo(arm, cfg.arm.check_reachability), episode_rng(target.plant_id, name, seed, "planner"),
-                 completer, FusedCloud(cfg.fuse_voxel_m, geometry.instance))
+                 completer, episode_fusion(cfg, geometry.instance))
     rng_arm = episode_rng(target.plant_id, name, seed, "arm")
     timing = timing if timing is not None else SystemTimeModel.fit_to_paper(cfg.arm)
     rows: list[dict[str, Any]] = []
@@ -206,9 +216,11 @@ def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, s
         if step == 0 and len(pts) == 0:
             raise InputError(f"plant {target.plant_id}: the top-down view {cfg.radius_m:.2f} m above the plant "
                              "point sees no point of the plant (occluded or outside the image)")
-        loop.fused.add(pts)
+        kept = loop.fused.add_view(pts)
         loop.obstacles.append(camera.other_plants(T))
-        metrics = tracker.add_view(pts.xyz.astype(np.float64))
+        # multi-view consistency: the metrics count the voxels the views agree on, as they become kept
+        measured = pts if loop.fused.min_views <= 1 else kept
+        metrics = tracker.add_view(measured.xyz.astype(np.float64), n_pixels=len(pts))
         loop.poses.append(T)
         if step > 0:     # the time model takes the planning and move leading to views 2 … N
             plan_hist.append(plan_s)

@@ -174,3 +174,27 @@ def test_predictor_pads_any_size_and_matches_the_padded_forward(tmp_path):
         pred.predict(left, right[:, :-1])
     with pytest.raises(InputError, match="smaller than"):
         pred.predict(left[:20], right[:20])
+
+
+def test_spread_is_the_std_of_the_geometry_volume_distribution_and_leaves_the_disparity_unchanged():
+    model = _model("tiny", seed=2).eval()
+    left, right = _images(1, 64, 96, seed=3)
+    logits = []
+    hook = model.classifier.register_forward_hook(lambda m, i, o: logits.append(o.detach()))
+    with torch.no_grad():
+        disp, spread = model(left, right, iters=2, test_mode=True, with_spread=True)
+        plain_disp = model(left, right, iters=2, test_mode=True)
+    hook.remove()
+    assert torch.equal(disp, plain_disp) and spread.shape == disp.shape == (1, 1, 64, 96)
+    p = torch.softmax(logits[0][0, 0].double(), 0)            # (bins, 16, 24) at 1/4 resolution
+    bins = p.shape[0]
+    for y, x in ((0, 0), (5, 7), (15, 23)):
+        mean = sum(k * p[k, y, x] for k in range(bins))
+        std = float(torch.sqrt(sum((k - mean) ** 2 * p[k, y, x] for k in range(bins))))
+        block = spread[0, 0, 4 * y: 4 * y + 4, 4 * x: 4 * x + 4]
+        np.testing.assert_allclose(block.numpy(), 4.0 * std, rtol=1e-4)   # px at full resolution
+    pred = StereoPredictor(model, iters=2)
+    left_u8 = np.random.default_rng(1).integers(0, 256, (40, 60, 3), dtype=np.uint8)
+    d, s = pred.predict_with_spread(left_u8, np.roll(left_u8, -2, axis=1))
+    np.testing.assert_array_equal(d, pred.predict(left_u8, np.roll(left_u8, -2, axis=1)))
+    assert s.shape == (40, 60) and s.dtype == np.float32 and (s >= 0).all()

@@ -497,10 +497,13 @@ class IGEVStereo(nn.Module):
         return context_upsample(disp * 4.0, weights)
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, iters: int | None = None,
-                test_mode: bool = False) -> StereoOutput | torch.Tensor:
+                test_mode: bool = False, with_spread: bool = False
+                ) -> StereoOutput | torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """left/right (B,3,H,W) normalised (`normalize`), H, W multiples of 32. `iters`: GRU iterations
         (default: train_iters in training mode, valid_iters in eval mode). test_mode: only the final disparity
-        (B,1,H,W); otherwise a StereoOutput with d0 and every iterate, full-resolution px."""
+        (B,1,H,W); otherwise a StereoOutput with d0 and every iterate, full-resolution px. test_mode with
+        with_spread: (disparity, spread) where spread (B,1,H,W) is the standard deviation of the geometry
+        volume's disparity distribution (full-resolution px, nearest-upsampled): a cheap per-pixel confidence."""
         b, _, h, w = left.shape
         if h % 32 or w % 32:
             raise ValueError(f"IGEVStereo: input {h}×{w} is not a multiple of 32 (pad with InputPadder)")
@@ -522,6 +525,10 @@ class IGEVStereo(nn.Module):
         prob = F.softmax(self.classifier(gev).squeeze(1), 1)
         levels = torch.arange(bins, dtype=prob.dtype, device=prob.device).view(1, bins, 1, 1)
         init_disp = (prob * levels).sum(1, keepdim=True)
+        spread = None
+        if test_mode and with_spread:
+            var = (prob * (levels - init_disp) ** 2).sum(1, keepdim=True)
+            spread = F.interpolate(4.0 * var.clamp_min(0).sqrt(), scale_factor=4, mode="nearest")
         del prob, gwc
 
         ctx = self.cnet(left)
@@ -545,7 +552,7 @@ class IGEVStereo(nn.Module):
                 continue
             preds.append(self._upsample(disp, mask_feat, stem_2x))
         if test_mode:
-            return preds[-1]
+            return (preds[-1], spread) if with_spread else preds[-1]
         weights = F.softmax(self.spx(self.spx_2(self.spx_4(feats_l[0]), stem_2x)), 1)
         return StereoOutput(context_upsample(init_disp * 4.0, weights), preds)
 

@@ -40,6 +40,15 @@ class StereoPredictor:
 
     def predict(self, left_u8: np.ndarray, right_u8: np.ndarray) -> np.ndarray:
         """Disparity (H,W) float32 px of a rectified pair of (H,W,3) images (uint8, 0..255)."""
+        return self._run(left_u8, right_u8, with_spread=False)
+
+    def predict_with_spread(self, left_u8: np.ndarray, right_u8: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(disparity, spread), both (H,W) float32 px: `predict` and the standard deviation of the network's
+        initial disparity distribution (large where the match is ambiguous)."""
+        return self._run(left_u8, right_u8, with_spread=True)
+
+    def _run(self, left_u8: np.ndarray, right_u8: np.ndarray, with_spread: bool):
+        """Check, normalise, pad, run without gradients, crop: disparity, or (disparity, spread)."""
         left, right = np.asarray(left_u8), np.asarray(right_u8)
         if left.ndim != 3 or left.shape[2] != 3 or left.shape != right.shape:
             raise InputError(f"stereo predict: left {left.shape} and right {right.shape}: expected two (H,W,3) "
@@ -52,8 +61,9 @@ class StereoPredictor:
             tl, tr = (normalize(torch.from_numpy(np.ascontiguousarray(a)).permute(2, 0, 1)[None]).to(self.device)
                       for a in (left, right))
             tl, tr = padder.pad(tl, tr)
-            disp = self.model(tl, tr, iters=self.iters, test_mode=True)
-            return padder.unpad(disp)[0, 0].float().cpu().numpy()
+            out = self.model(tl, tr, iters=self.iters, test_mode=True, with_spread=with_spread)
+            arrays = [padder.unpad(t)[0, 0].float().cpu().numpy() for t in (out if with_spread else (out,))]
+            return tuple(arrays) if with_spread else arrays[0]
 
 
 def load_stereo_predictor(ckpt: str | Path, device: str | torch.device = "cpu", iters: int | None = None,
