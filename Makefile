@@ -69,6 +69,7 @@ bench: setup
 	$(BIN)/python bench/bench_hpr.py
 	$(BIN)/python bench/bench_nbv.py
 	$(BIN)/python bench/bench_stereo.py
+	$(BIN)/python bench/bench_stereo_nbv.py
 
 # The shipped completion model: quick dataset (≈ 20 min on 2 cores), tiny AdaPoinTr (≈ 30 min), export, Table I.
 # Every step resumes where a killed run stopped.

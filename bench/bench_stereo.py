@@ -43,11 +43,12 @@ from synth_stereo import write_stereo  # noqa: E402
 W, H = 640, 360
 
 
-def textured_pair(rng: np.random.Generator, disparity_px: int = 20) -> tuple[np.ndarray, np.ndarray]:
-    """A blurred random texture and its copy shifted by `disparity_px` (right(x) = left(x + d))."""
-    tex = cv2.GaussianBlur(rng.uniform(0, 255, (H, W + disparity_px, 3)).astype(np.float32), (0, 0), 1.5)
+def textured_pair(rng: np.random.Generator, disparity_px: int = 20, h: int = H, w: int = W
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """A blurred random texture (h,w,3) uint8 and its copy shifted by `disparity_px` (right(x) = left(x + d))."""
+    tex = cv2.GaussianBlur(rng.uniform(0, 255, (h, w + disparity_px, 3)).astype(np.float32), (0, 0), 1.5)
     tex = np.clip(1.6 * tex - 76, 0, 255).astype(np.uint8)
-    return np.ascontiguousarray(tex[:, :W]), np.ascontiguousarray(tex[:, disparity_px:])
+    return np.ascontiguousarray(tex[:, :w]), np.ascontiguousarray(tex[:, disparity_px:])
 
 
 def timed(fn, calls: int) -> dict:

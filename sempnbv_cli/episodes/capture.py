@@ -3,8 +3,10 @@
 Depth source `gt` is the raycast renderer's planar depth (truncated at `depth_trunc_m`), i.e. the simulator's
 ground-truth depth the authors used. `sgbm` and `net` render the stereo RGB pair (with sensor noise drawn
 from a generator seeded by the pose) and take depth = fx·B/d from the disparity that OpenCV SGBM or the
-learned stereo network estimates. In every case the target is segmented by the renderer's instance ids, as the
-paper takes its 2-D segmentation from a separate model (their per-colour masks). The ground-truth capture
+learned stereo network estimates, after the per-pixel filters of `nbv.stereo_filters` (left-right
+consistency, the network's confidence, flying pixels; sensors.depth_filters). In every case the target is
+segmented by the renderer's instance ids, as the paper takes its 2-D segmentation from a separate model (their
+per-colour masks). The ground-truth capture
 (`capture_gt`) stays available for what measures rather than senses: the visibility pass behind
 `coverage_visible_*` and the oracle's probe. Captures are memoised by pose.
 """

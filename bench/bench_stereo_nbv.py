@@ -1,0 +1,73 @@
+"""Benchmark of stereo depth per NBV view at 1280 × 720 on one core, rendering excluded: the capture's own
+matcher (`episodes.capture.make_disparity_fn`) for SGBM and the shipped tiny network, with the trustworthy-depth
+filters of `nbv.stereo_filters` off and at their defaults (left-right consistency runs the matcher twice).
+Targets (issue: stereo at the NBV resolution): ≤ 1.0 s for SGBM, ≤ 8 s for the tiny network.
+Writes bench/results/stereo_nbv.json.
+
+    .venv/bin/python bench/bench_stereo_nbv.py [--calls 2]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from bench_stereo import textured_pair, timed  # noqa: E402
+
+from sempnbv_cli.config.nbv import NBVConfig  # noqa: E402
+from sempnbv_cli.episodes.capture import episode_intrinsics, make_disparity_fn  # noqa: E402
+from sempnbv_cli.models.stereo.sgbm import SGBMConfig, search_range_px  # noqa: E402
+from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M  # noqa: E402
+
+W, H = 1280, 720
+TARGETS_S = {"sgbm": 1.0, "net": 8.0}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calls", type=int, default=2, help="timed calls per row (after one warm-up call)")
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "stereo_nbv.json")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    left, right = textured_pair(np.random.default_rng(0), 40, H, W)
+    base = NBVConfig(width_px=W, height_px=H, threads=1)
+    fx = episode_intrinsics(base).fx
+    result: dict = {"benchmark": f"stereo depth per NBV view on CPU, one thread, {W} × {H}, rendering excluded",
+                    "sgbm_num_disparities": search_range_px(SGBMConfig(), fx, STEREO_BASELINE_M),
+                    "rows": {}}
+    load_before = round(os.getloadavg()[0], 2)
+    for source in ("sgbm", "net"):
+        for filters in ("off", "default"):
+            cfg = base.model_copy(update={"depth_source": source})
+            if filters == "off":
+                cfg = NBVConfig.model_validate(cfg.model_dump() | {"stereo_filters": {"enabled": False}})
+            fn = make_disparity_fn(cfg)
+            row = timed(lambda fn=fn: fn(left, right), args.calls)
+            row.update(target_s=TARGETS_S[source], meets_target=row["median_s"] <= TARGETS_S[source])
+            result["rows"][f"{source}, filters {filters}"] = row
+            print(source, filters, row, flush=True)
+    result.update({
+        "note": "make_disparity_fn of the nbv config at 1280 × 720 (SGBM: default SGBMConfig, range from fx·B / "
+                "0.15 m; net: data/models/stereo_tiny.pt, valid_iters); filters default: left-right check on the "
+                "mirrored pair and the flying-pixel test (multi-view consistency is in the fusion, not per view)",
+        "load_avg_1min_before": load_before, "load_avg_1min_after": round(os.getloadavg()[0], 2),
+        "cpu_count": os.cpu_count(), "torch": torch.__version__, "machine": platform.processor() or platform.machine(),
+    })
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
