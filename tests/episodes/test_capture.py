@@ -83,3 +83,21 @@ def test_gt_has_no_matcher_and_net_without_a_checkpoint_is_a_config_error(tmp_pa
     assert make_disparity_fn(tiny_config()) is None
     with pytest.raises(ConfigError, match="no stereo checkpoint at .*missing.pt"):
         make_disparity_fn(tiny_config(depth_source="net", stereo_ckpt=str(tmp_path / "missing.pt")))
+
+
+def test_sgbm_at_the_nbv_resolution_matches_a_surface_at_a_quarter_metre():
+    """1280 px wide: a plane at 0.25 m is 83 px of disparity, inside the search range the camera's fx sets."""
+    import cv2
+
+    cfg = tiny_config(width_px=1280, height_px=720, depth_source="sgbm")
+    fx = episode_intrinsics(cfg).fx
+    d_px = round(fx * STEREO_BASELINE_M / 0.25)
+    assert d_px == 83
+    rng = np.random.default_rng(0)
+    tex = cv2.GaussianBlur(rng.uniform(0, 255, (48, 1280 + d_px, 3)).astype(np.float32), (0, 0), 1.2)
+    tex = np.clip(1.6 * tex - 76, 0, 255).astype(np.uint8)
+    left, right = np.ascontiguousarray(tex[:, :1280]), np.ascontiguousarray(tex[:, d_px:])
+    disparity = make_disparity_fn(cfg)(left, right)
+    inner = disparity[8:-8, 200:-8]
+    assert np.isfinite(inner).mean() > 0.9
+    np.testing.assert_allclose(np.nanmedian(inner), d_px, atol=0.25)
