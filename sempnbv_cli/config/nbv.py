@@ -79,10 +79,13 @@ class StereoFilters(_Strict):
     flying_max_rel_step: float = Field(0.02, ge=0.0, le=1.0, description="flying pixels: drop a pixel when a "
                                        "neighbour's depth differs by more than this share of its own (0 = off)")
     flying_radius_px: int = Field(1, ge=1, le=8, description="flying pixels: neighbourhood radius, px")
-    min_views: int = Field(2, ge=1, le=16, description="multi-view consistency: a fused voxel counts once this "
-                           "many distinct views put a point into its consistency cell (1 = off)")
+    min_views: int = Field(1, ge=1, le=16, description="multi-view consistency: a fused voxel counts once this "
+                           "many distinct views put a point into its consistency cell (1 = off: on the tune scene "
+                           "2 views raised precision at 5 mm to ≥ 99 % but cost 9–12 pp of coverage, as much of "
+                           "a plant is seen by one view of eight)")
     consistency_voxel_m: float = Field(0.004, gt=0.0, le=0.05, description="multi-view consistency: side of the "
-                                       "world-anchored cell in which views must agree (a multiple of fuse_voxel_m)")
+                                       "world-anchored cell in which views must agree (a voxel belongs to the "
+                                       "cell of its centre)")
 
 
 class ArmConfig(_Strict):

@@ -1,5 +1,5 @@
-"""Stereo (SGBM) episodes with the trustworthy-depth filters: deterministic, resumable, and the filters only
-touch stereo depth."""
+"""Stereo (SGBM) episodes with every trustworthy-depth filter on (multi-view consistency included): deterministic,
+resumable, and the filters only touch stereo depth."""
 
 import pytest
 from nbv_fixtures import TIMING, tiny_config
@@ -10,7 +10,7 @@ from sempnbv_cli.episodes.runner import run_nbv
 
 def _cfg(**kw):
     base = {"width_px": 320, "height_px": 180, "species": ["T"], "planners": ["even:27"], "seeds": 2,
-            "depth_source": "sgbm"}
+            "depth_source": "sgbm", "stereo_filters": {"min_views": 2}}
     return tiny_config(**(base | kw))
 
 
