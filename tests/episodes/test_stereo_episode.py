@@ -42,6 +42,15 @@ def test_a_stereo_run_is_deterministic_and_resumes_with_the_same_rows(sgbm_run, 
     assert _strip(read_csv(killed / "steps.csv")) == _strip(read_csv(sgbm_run / "steps.csv"))
 
 
+def test_with_two_views_to_agree_the_metrics_count_only_agreed_voxels(sgbm_run):
+    steps = read_csv(sgbm_run / "steps.csv")
+    first = [r for r in steps if r["step"] == "0"]
+    assert first and all(int(r["fused_points"]) == 0 and float(r["observed_2mm"]) == 0 for r in first)
+    assert all(int(r["n_points"]) > 0 for r in first)            # the view itself did see the plant
+    later = [r for r in steps if r["step"] == "2"]
+    assert all(int(r["fused_points"]) > 0 and 0 < float(r["coverage_5mm"]) <= 1 for r in later)
+
+
 def test_the_filters_drop_stereo_points_and_leave_gt_depth_alone(sgbm_run, tmp_path, plant_cache_dir):
     off = {"stereo_filters": {"enabled": False}}
     run_nbv(_cfg(**off), tmp_path / "off", cache_dir=plant_cache_dir)
