@@ -6,9 +6,8 @@ from a generator seeded by the pose) and take depth = fx·B/d from the disparity
 learned stereo network estimates, after the per-pixel filters of `nbv.stereo_filters` (left-right
 consistency, the network's confidence, flying pixels; sensors.depth_filters). In every case the target is
 segmented by the renderer's instance ids, as the paper takes its 2-D segmentation from a separate model (their
-per-colour masks). The ground-truth capture
-(`capture_gt`) stays available for what measures rather than senses: the visibility pass behind
-`coverage_visible_*` and the oracle's probe. Captures are memoised by pose.
+per-colour masks). The ground-truth capture (`capture_gt`) stays available for what measures rather than
+senses: the visibility pass behind `coverage_visible_*` and the oracle's probe. Captures are memoised by pose.
 """
 
 from __future__ import annotations
