@@ -3,10 +3,11 @@
 Depth source `gt` is the raycast renderer's planar depth (truncated at `depth_trunc_m`), i.e. the simulator's
 ground-truth depth the authors used. `sgbm` and `net` render the stereo RGB pair (with sensor noise drawn
 from a generator seeded by the pose) and take depth = fx·B/d from the disparity that OpenCV SGBM or the
-learned stereo network estimates. In every case the target is segmented by the renderer's instance ids, as the
-paper takes its 2-D segmentation from a separate model (their per-colour masks). The ground-truth capture
-(`capture_gt`) stays available for what measures rather than senses: the visibility pass behind
-`coverage_visible_*` and the oracle's probe. Captures are memoised by pose.
+learned stereo network estimates, after the per-pixel filters of `nbv.stereo_filters` (left-right
+consistency, the network's confidence, flying pixels; sensors.depth_filters). In every case the target is
+segmented by the renderer's instance ids, as the paper takes its 2-D segmentation from a separate model (their
+per-colour masks). The ground-truth capture (`capture_gt`) stays available for what measures rather than
+senses: the visibility pass behind `coverage_visible_*` and the oracle's probe. Captures are memoised by pose.
 """
 
 from __future__ import annotations
@@ -18,12 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from sempnbv_cli.config.nbv import NBVConfig
+from sempnbv_cli.config.nbv import NBVConfig, StereoFilters
 from sempnbv_cli.errors import ConfigError
 from sempnbv_cli.geometry.backproject import backproject_depth
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.models.stereo.predict_io import DEFAULT_STEREO_CKPT
 from sempnbv_cli.render.backends import make_renderer
+from sempnbv_cli.sensors.depth_filters import trusted_disparity
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics, intrinsics_preset
 from sempnbv_cli.sensors.stereo import depth_from_disparity
 
@@ -40,17 +42,36 @@ def check_depth_source(cfg: NBVConfig) -> None:
 
 def make_disparity_fn(cfg: NBVConfig) -> DisparityFn | None:
     """The stereo matcher of `cfg.depth_source` (None for `gt`): SGBM with the camera's fx and the rig's
-    baseline, or the learned network from `cfg.stereo_ckpt` (default: the shipped model)."""
+    baseline, or the learned network from `cfg.stereo_ckpt` (default: the shipped model), followed by the
+    per-pixel filters of `cfg.stereo_filters` (sensors.depth_filters) when they are enabled."""
     if cfg.depth_source == "gt":
         return None
     from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
 
     ckpt = resolve_stereo_checkpoint(cfg) if cfg.depth_source == "net" else None
-    return make_matcher(cfg.depth_source, episode_intrinsics(cfg).fx, STEREO_BASELINE_M, ckpt, cfg.device)
+    return make_matcher(cfg.depth_source, episode_intrinsics(cfg).fx, STEREO_BASELINE_M, ckpt, cfg.device,
+                        cfg.stereo_filters)
 
 
-def make_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | None, device: str) -> DisparityFn:
-    """The stereo matcher `sgbm` (OpenCV SGBM for this fx and baseline) or `net` (the network of stereo_ckpt)."""
+def make_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | None, device: str,
+                 filters: StereoFilters | None = None) -> DisparityFn:
+    """The stereo matcher `sgbm` (OpenCV SGBM for this fx and baseline) or `net` (the network of stereo_ckpt),
+    followed by the per-pixel `filters` (sensors.depth_filters) when given and enabled."""
+    enabled = filters is not None and filters.enabled
+    matcher = _raw_matcher(kind, fx_px, baseline_m, stereo_ckpt, device,
+                           filters.net_max_spread_px if enabled else 0.0)
+    if not enabled:
+        return matcher
+
+    def filtered(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        return trusted_disparity(matcher, left, right, filters.lr_max_diff_px, filters.flying_max_rel_step,
+                                 filters.flying_radius_px)
+    return filtered
+
+
+def _raw_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | None, device: str,
+                 net_max_spread_px: float) -> DisparityFn:
+    """The matcher alone; the network drops its ambiguous pixels itself when `net_max_spread_px` > 0."""
     if kind == "sgbm":
         from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
 
@@ -61,7 +82,14 @@ def make_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | 
         return sgbm
     from sempnbv_cli.models.stereo.inference import load_stereo_predictor
 
-    return load_stereo_predictor(stereo_ckpt, device).predict
+    predictor = load_stereo_predictor(stereo_ckpt, device)
+    if net_max_spread_px <= 0:
+        return predictor.predict
+
+    def confident(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        disparity, spread = predictor.predict_with_spread(left, right)
+        return np.where(spread <= net_max_spread_px, disparity, np.nan).astype(np.float32)
+    return confident
 
 
 def resolve_stereo_checkpoint(cfg: NBVConfig) -> str:

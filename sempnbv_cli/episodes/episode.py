@@ -129,7 +129,9 @@ class _Loop:
     def plan(self, step: int) -> tuple[np.ndarray | None, float, dict[str, float], dict[str, Any], Any]:
         """Ask the planner for view `step`: (pose or None, plan_s, timings, info, predicted cloud)."""
         needs_gt = getattr(self.planner, "needs_ground_truth", False)
-        ctx = plan_context(self.planner, step, self.n_views, self.centre, self.cfg.radius_m, self.fused.points(),
+        # before two views agree on anything (multi-view consistency), a planner sees the first view unfiltered
+        observed = self.fused.points() if len(self.fused) else self.fused.points(kept_only=False)
+        ctx = plan_context(self.planner, step, self.n_views, self.centre, self.cfg.radius_m, observed,
                            self.poses, self.reach, self.rng_plan, self.cfg.options, self.completer,
                            self.camera.intrinsics, self.obstacles,
                            simulate_capture=self.camera.simulate_capture if needs_gt else None,
@@ -167,6 +169,14 @@ def call_planner(planner: Planner, ctx: PlanContext
     return T, plan_s, timings, dict(res.info or {}), res.predicted_xyz
 
 
+def episode_fusion(cfg: NBVConfig, instance: int) -> FusedCloud:
+    """The episode's fused cloud: multi-view consistency (`stereo_filters.min_views`) for stereo depth with the
+    filters enabled, every voxel for ground-truth depth."""
+    f = cfg.stereo_filters
+    min_views = f.min_views if cfg.depth_source != "gt" and f.enabled else 1
+    return FusedCloud(cfg.fuse_voxel_m, instance, min_views, f.consistency_voxel_m)
+
+
 def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, spec: PlannerSpec, seed: int,
                 visibility: Visibility | None, camera: TargetCamera, completer: Any | None = None,
                 planner: Planner | None = None, gt: LabeledPoints | None = None, arm: ArmModel | None = None,
@@ -191,7 +201,7 @@ def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, s
     # seeded by the planner's name, not the label: GT- and stereo-depth episodes take the same random draws
     loop = _Loop(cfg, planner, camera, centre, episode_views(planner, cfg.views),
                  ReachabilityMemo(arm, cfg.arm.check_reachability), episode_rng(target.plant_id, name, seed, "planner"),
-                 completer, FusedCloud(cfg.fuse_voxel_m, geometry.instance))
+                 completer, episode_fusion(cfg, geometry.instance))
     rng_arm = episode_rng(target.plant_id, name, seed, "arm")
     timing = timing if timing is not None else SystemTimeModel.fit_to_paper(cfg.arm)
     rows: list[dict[str, Any]] = []
@@ -223,9 +233,11 @@ def run_episode(cfg: NBVConfig, target: TargetPlant, geometry: TargetGeometry, s
         if step == 0 and len(pts) == 0:
             raise InputError(f"plant {target.plant_id}: the top-down view {cfg.radius_m:.2f} m above the plant "
                              "point sees no point of the plant (occluded or outside the image)")
-        loop.fused.add(pts)
+        kept = loop.fused.add_view(pts)
         loop.obstacles.append(camera.other_plants(T))
-        metrics = tracker.add_view(pts.xyz.astype(np.float64))
+        # multi-view consistency: the metrics count the voxels the views agree on, as they become kept
+        measured = pts if loop.fused.min_views <= 1 else kept
+        metrics = tracker.add_view(measured.xyz.astype(np.float64), n_pixels=len(pts))
         loop.poses.append(T)
         if step > 0:     # the time model takes the planning and move leading to views 2 … N
             plan_hist.append(plan_s)

@@ -373,7 +373,7 @@ class Session:
         key = (self.cfg.stereo, fx, self.cfg.baseline_m)
         if key not in self._matchers:
             self._matchers[key] = make_matcher(self.cfg.stereo, fx, self.cfg.baseline_m, self._stereo_ckpt(),
-                                               self.cfg.device)
+                                               self.cfg.device, self.cfg.stereo_filters)
         return sensed_depth(self._matchers[key](cap["left"], cap["right"]), fx, self.cfg.baseline_m, trunc)
 
     def _stereo_ckpt(self) -> str | None:
