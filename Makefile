@@ -22,7 +22,8 @@ STEREO_MODEL ?= data/models/stereo_tiny.pt
 SCALE ?= cpu
 REPRODUCE_OUT ?= runs/reproduce-$(SCALE)
 
-.PHONY: setup demo test test-all bench lint clean train-default train-default-stereo reproduce-paper eval-planning
+.PHONY: setup demo test test-all bench lint clean train-default train-default-stereo reproduce-paper eval-planning \
+	gain-audit
 
 setup: $(STAMP)
 
@@ -113,6 +114,11 @@ reproduce-paper: setup
 eval-planning: setup
 	SCALE=$(SCALE) OUT=$(if $(OUT),$(OUT),runs/eval-planning-$(SCALE)) BIN=$(BIN) $(if $(RESULTS),RESULTS=$(RESULTS)) \
 		bash tools/eval_planning.sh
+
+# SimNBV's estimated gain against the true gain of every candidate (tune plants, ≈ 10 min on 2 cores):
+# docs/results/planning/gain_audit/report.md.
+gain-audit: setup
+	$(BIN)/python tools/gain_audit.py
 
 lint: setup
 	$(BIN)/ruff check sempnbv_cli tests bench tools

@@ -15,8 +15,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
 import resource  # noqa: E402
 import statistics  # noqa: E402
 import tempfile  # noqa: E402
@@ -25,6 +23,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from results_io import machine_fields, write_result  # noqa: E402
 
 from sempnbv_cli.config import CompletionTrainConfig  # noqa: E402
 from sempnbv_cli.io.hdf5 import COMPLETION, H5Writer  # noqa: E402
@@ -114,12 +113,8 @@ def main() -> None:
         "training_note": f"tiny, {args.train_pairs} synthetic pairs, batch 8, AdamW + clip, PoinTr loss; "
                          "pairs_per_s over the epoch loop (data loading included, no validation)",
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
-        "load_avg_1min_before": load_before, "load_avg_1min_after": round(os.getloadavg()[0], 2),
-        "cpu_count": os.cpu_count(), "torch": torch.__version__, "machine": platform.processor() or platform.machine(),
-    })
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    } | machine_fields(load_before))
+    write_result(args.out, result)
 
 
 if __name__ == "__main__":

@@ -34,8 +34,8 @@ from sempnbv_cli.episodes.capture import TargetCamera, episode_intrinsics  # noq
 from sempnbv_cli.episodes.targets import build_target_geometry, resolve_targets  # noqa: E402
 from sempnbv_cli.planners import make_planner  # noqa: E402
 from sempnbv_cli.plants.library import PlantCache  # noqa: E402
-from sempnbv_cli.robot.session import Session, plan_completer  # noqa: E402
 from sempnbv_cli.sensors.samplers import hemisphere_grid_poses, top_down_pose  # noqa: E402
+from sempnbv_cli.sessions.session import Session, plan_completer  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 

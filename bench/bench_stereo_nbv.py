@@ -15,14 +15,13 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from bench_stereo import textured_pair, timed  # noqa: E402
+from results_io import machine_fields, write_result  # noqa: E402
 
 from sempnbv_cli.config.nbv import NBVConfig  # noqa: E402
 from sempnbv_cli.episodes.capture import episode_intrinsics, make_disparity_fn  # noqa: E402
@@ -61,12 +60,8 @@ def main() -> None:
         "note": "make_disparity_fn of the nbv config at 1280 × 720 (SGBM: default SGBMConfig, range from fx·B / "
                 "0.15 m; net: data/models/stereo_tiny.pt, valid_iters); filters default: left-right check on the "
                 "mirrored pair and the flying-pixel test (multi-view consistency is in the fusion, not per view)",
-        "load_avg_1min_before": load_before, "load_avg_1min_after": round(os.getloadavg()[0], 2),
-        "cpu_count": os.cpu_count(), "torch": torch.__version__, "machine": platform.processor() or platform.machine(),
-    })
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    } | machine_fields(load_before))
+    write_result(args.out, result)
 
 
 if __name__ == "__main__":

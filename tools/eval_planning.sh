@@ -2,9 +2,9 @@
 # `make eval-planning [SCALE=cpu|ci] [OUT=DIR]`: the planning evaluation, from runs to the committed results page.
 #   1. the 12 test plants of the built-in test scene × 3 seeds, GT depth, the shipped completion model, at the
 #      camera's 1280 × 720 mode (configs/quick.yaml): even-space with 3, 5, 8 and 12 images, volumetric,
-#      SimNBV (organ-aware and whole-plant, with the model and with the true surface) and the grid oracle,
-#      12 views each; then, on the first seed only (each of its episodes costs minutes of rendering), the rich
-#      oracle and SimNBV without completion (WholeNBV and SemP-NBV are compared with these in `make demo` and in
+#      SimNBV (organ-aware and whole-plant, with the model and with the true surface), the grid oracle and the
+#      rich oracle (its episodes cost minutes of rendering each), 12 views each; then, on the first seed only,
+#      SimNBV without completion (WholeNBV and SemP-NBV are compared with these in `make demo` and in
 #      `make reproduce-paper`);
 #   2. the 4 plants of kinds the library does not contain (`plants foreign`), isolated, × 3 seeds: even-8,
 #      volumetric and SimNBV;
@@ -16,8 +16,8 @@ cd "$(dirname "$0")/.."
 SCALE=${SCALE:-cpu}
 BIN=${BIN:-.venv/bin}
 SEMPNBV="$BIN/sempnbv"
-PLANNERS=even:38,even:16,even:11,even:7,volumetric,sim,sim:whole,sim/truth,oracle
-FIRST_SEED_PLANNERS=oracle:rich,sim/none
+PLANNERS=even:38,even:16,even:11,even:7,volumetric,sim,sim:whole,sim/truth,oracle,oracle:rich
+FIRST_SEED_PLANNERS=sim/none
 FOREIGN_PLANNERS=even:11,volumetric,sim
 case "$SCALE" in
   ci) CONFIG=configs/ci.yaml; SEEDS=1; ONLY=(--species B,IC); VIEWS=4 ;;
@@ -31,7 +31,7 @@ log() { printf '\n== eval-planning (%s) %s: %s\n' "$SCALE" "$(date +%H:%M:%S)" "
 log "test plants × $SEEDS seeds → $R/test"
 "$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${ONLY[@]}" --seeds "$SEEDS" --views "$VIEWS" \
   --planner "$PLANNERS" --out "$R/test"
-log "test plants, first seed: the rich oracle and the other completion ablations → $R/test"
+log "test plants, first seed: SimNBV without completion → $R/test"
 "$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${ONLY[@]}" --seeds 1 --views "$VIEWS" \
   --planner "$FIRST_SEED_PLANNERS" --out "$R/test"
 

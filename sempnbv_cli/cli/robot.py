@@ -62,7 +62,7 @@ def _fuse(
     with user_errors(ctx):
         cfg = FUSE_FLAGS.load(config, set_, overrides or {})
         from sempnbv_cli.io.images import read_array
-        from sempnbv_cli.robot.session import Session, fuse_intrinsics, read_pose_file
+        from sempnbv_cli.sessions.session import Session, fuse_intrinsics, read_pose_file
 
         T = read_pose_file(pose)
         paths = {"depth_m": depth, "disparity_px": disparity, "left": left, "right": right, "semantic": labels,
@@ -101,7 +101,7 @@ def _plan_view(
     with user_errors(ctx):
         extra = {"centre_m": _parse_point(centre)} if centre is not None else None
         cfg = PLAN_FLAGS.load(config, set_, overrides or {}, extra=extra)
-        from sempnbv_cli.robot.session import Session
+        from sempnbv_cli.sessions.session import Session
 
         view = Session.open(session).plan(cfg)
         files = view.write(out or session / "next_view.json")
@@ -137,7 +137,7 @@ def _import_bag(
     with user_errors(ctx):
         bag_cfg = BAG_FLAGS.load(config, set_, overrides or {})
         fuse_cfg = BAG_FUSE_FLAGS.load(config, set_, overrides or {})
-        from sempnbv_cli.robot.rosbag import import_bag
+        from sempnbv_cli.sessions.rosbag import import_bag
 
         res = import_bag(bag, session, bag_cfg, fuse_cfg)
         out_console.print(f"{res.fused} captures fused, {res.duplicates} already in the session; cloud: "

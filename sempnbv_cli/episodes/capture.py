@@ -228,7 +228,7 @@ def _other_plants(frame, target_instance: int) -> np.ndarray:
     return obstacle_points(frame.depth, frame.K, frame.T_world_cam, mask)
 
 
-# --- the sensed-depth → labelled world points step, shared by the episodes and `sempnbv fuse` (robot/session.py)
+# --- the sensed-depth → labelled world points step, shared by the episodes and `sempnbv fuse` (sessions/session.py)
 
 def sensed_depth(disparity_px: np.ndarray, fx_px: float, baseline_m: float, depth_trunc_m: float) -> np.ndarray:
     """Planar depth (H,W) float32 m of a matcher's disparity (H,W) px, fx·B/d; 0 where the disparity is NaN or

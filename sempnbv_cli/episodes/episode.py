@@ -143,7 +143,7 @@ def plan_context(planner: Planner, step: int, n_views: int, centre_world: np.nda
                  observed: LabeledPoints, poses: list[np.ndarray], reach: Any, rng: np.random.Generator,
                  options: Any, completer: Any | None, intrinsics: Any, obstacles: list[np.ndarray],
                  simulate_capture: Any = None, true_clearance_m: Any = None) -> PlanContext:
-    """The PlanContext of view `step`, shared by the episodes and `sempnbv plan-view` (robot/session.py):
+    """The PlanContext of view `step`, shared by the episodes and `sempnbv plan-view` (sessions/session.py):
     observed the fused cloud, poses the captured T_world_cam (4,4) so far, obstacles the per-view obstacle
     points (N,3) m; the completer only for a planner that needs one, the ground-truth probes only given."""
     return PlanContext(step=step, n_views=n_views, centre_world=np.array(centre_world, np.float64),

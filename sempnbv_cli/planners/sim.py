@@ -239,6 +239,21 @@ class SimNBVPlanner:
         self.name = "sim:whole" if self.whole else "sim"
         self.free_space = FreeSpace()
 
+    @property
+    def organ_exponent(self) -> float:
+        return 0.0 if self.whole else self.options.sim_organ_weight
+
+    def predicted_new(self, observed_xyz: np.ndarray, completer) -> np.ndarray:
+        """P_n (M,3) m of the observed cloud (N,3) m through `completer` (none: empty), the predictive pipeline's."""
+        obs = np.asarray(observed_xyz, np.float64).reshape(-1, 3)
+        if completer is None or len(obs) == 0:
+            return np.zeros((0, 3))
+        inp = completion_input(obs)
+        if len(inp) == 0:
+            return np.zeros((0, 3))
+        pred = predict_complete(completer, inp)
+        return predicted_new_points(pred, inp, self.options.pn_margin_m, self.options.pn_voxel_m)
+
     def candidates(self, ctx: PlanContext, targets: Targets) -> tuple[RichCandidates, dict]:
         """The admissible rich candidates (above the pot, clear of the plant and the neighbours)."""
         obstacles = [targets.omap.centres_m(targets.omap.occupied_ijk), targets.predicted_xyz]
@@ -256,16 +271,9 @@ class SimNBVPlanner:
         if ctx.intrinsics is None:
             raise ValueError(f"{self.name}: PlanContext.intrinsics (the episode camera) is required")
         t0 = time.perf_counter()
-        pn = np.zeros((0, 3))
-        obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
-        if ctx.completer is not None and len(obs):
-            inp = completion_input(obs)
-            if len(inp):
-                pred = predict_complete(ctx.completer, inp)
-                pn = predicted_new_points(pred, inp, self.options.pn_margin_m, self.options.pn_voxel_m)
+        pn = self.predicted_new(ctx.observed.xyz, ctx.completer)
         t1 = time.perf_counter()
-        exponent = 0.0 if self.whole else self.options.sim_organ_weight
-        targets = find_targets(ctx, pn, self.options, exponent, self.free_space)
+        targets = find_targets(ctx, pn, self.options, self.organ_exponent, self.free_space)
         cands, info = self.candidates(ctx, targets)
         t2 = time.perf_counter()
         order, gain = ranked_gains(cands, targets, ctx.intrinsics, self.options)

@@ -13,7 +13,7 @@ from sempnbv_cli.cli.app import app
 from sempnbv_cli.io.images import read_array
 from sempnbv_cli.io.ply import read_ply, write_labeled_ply
 from tests.episodes.nbv_fixtures import synthetic_plant
-from tests.robot.bags import write_bag
+from tests.sessions.bags import write_bag
 
 runner = CliRunner()
 CI = str(Path(__file__).resolve().parents[2] / "configs" / "ci.yaml")

@@ -12,10 +12,10 @@ from sempnbv_cli.episodes.fusion import FusedCloud
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.planners import PLANNERS
 from sempnbv_cli.planners.base import PlanResult
-from sempnbv_cli.robot import session as session_mod
-from sempnbv_cli.robot.session import NoReachableView, Session
 from sempnbv_cli.sensors.poses import look_at
 from sempnbv_cli.sensors.samplers import top_down_pose
+from sempnbv_cli.sessions import session as session_mod
+from sempnbv_cli.sessions.session import NoReachableView, Session
 
 H, W = 30, 40
 K = np.array([[40.0, 0.0, 20.0], [0.0, 40.0, 15.0], [0.0, 0.0, 1.0]])

@@ -9,9 +9,9 @@ import pytest
 
 from sempnbv_cli.config.robot import BagConfig, FuseConfig
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.robot.rosbag import TfTree, image_array, import_bag, pair_captures
 from sempnbv_cli.sensors.poses import look_at
-from tests.robot.bags import T_WORLD_RIG, write_bag
+from sempnbv_cli.sessions.rosbag import TfTree, image_array, import_bag, pair_captures
+from tests.sessions.bags import T_WORLD_RIG, write_bag
 
 K = np.array([[40.0, 0.0, 20.0], [0.0, 40.0, 15.0], [0.0, 0.0, 1.0]])
 T_CAM = look_at(np.array([0.1, 0.2, 0.5]), np.zeros(3))

@@ -19,7 +19,7 @@ import numpy as np
 
 from sempnbv_cli.config.robot import BagConfig, FuseConfig
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.robot.session import Session, check_capture
+from sempnbv_cli.sessions.session import Session, check_capture
 
 #: sensor_msgs/Image encodings read: numpy dtype and channels.
 ENCODINGS: dict[str, tuple[str, int]] = {

@@ -5,7 +5,7 @@ points (x right, y down, z forward) to the world; `K` (3,3) px with pixel centre
 (H,W) planar z in metres, 0 = no measurement; disparity (H,W) px = fx·B/z; joints in radians. The robot loop:
 
     from sempnbv_cli.config.robot import PlanViewConfig
-    from sempnbv_cli.robot.session import Session
+    from sempnbv_cli.sessions.session import Session
 
     session = Session.open("runs/session")                 # created on first use
     cfg = PlanViewConfig(planner="semp", centre_m=[0.0, 0.0, 0.15])

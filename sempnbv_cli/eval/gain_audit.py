@@ -1,0 +1,70 @@
+"""SimNBV's estimated gain against the true gain, per candidate: where the planner's estimate goes wrong.
+
+At a planning step, every admissible rich candidate gets SimNBV's simulated gain under each completion mode
+(model, truth, none) and its true gain: the ground-truth voxels (2 mm) that a capture from it would newly
+cover, from a ground-truth render. The summary per step says how well the estimate ranks the candidates
+(Spearman's ρ), how much of the best true gain the estimate's pick gets, and how the picks split by radius.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from scipy.stats import spearmanr
+
+from sempnbv_cli.geometry.voxels import unique_voxel_keys
+from sempnbv_cli.planners.base import PlanContext
+from sempnbv_cli.planners.sim import FreeSpace, SimNBVPlanner, find_targets, simulated_gain
+
+
+def true_gains(poses: np.ndarray, capture_xyz: Callable[[np.ndarray], np.ndarray], gt_keys: np.ndarray,
+               covered_keys: np.ndarray, voxel_m: float) -> np.ndarray:
+    """New GT voxels (K,) int64 each pose (K,4,4) would cover: its capture's `voxel_m` keys inside the sorted
+    GT keys `gt_keys` and not in `covered_keys`."""
+    out = np.zeros(len(poses), np.int64)
+    for i, T in enumerate(poses):
+        keys = unique_voxel_keys(np.asarray(capture_xyz(T), np.float64).reshape(-1, 3), voxel_m)
+        keys = keys[np.isin(keys, gt_keys, assume_unique=True)]
+        out[i] = int((~np.isin(keys, covered_keys, assume_unique=True)).sum())
+    return out
+
+
+def audit_step(ctx: PlanContext, planner: SimNBVPlanner, completers: dict[str, Any],
+               capture_xyz: Callable[[np.ndarray], np.ndarray], gt_keys: np.ndarray, voxel_m: float = 0.002
+               ) -> list[dict[str, Any]]:
+    """One row per admissible candidate (those of the first completion mode): label, radius, the true gain and
+    the estimated gain `est_<mode>` for each completer (None for `none`), each scored on all targets."""
+    covered = unique_voxel_keys(ctx.observed.xyz, voxel_m)
+    covered = covered[np.isin(covered, gt_keys, assume_unique=True)]
+    cands, estimates = None, {}
+    for mode, completer in completers.items():
+        pn = planner.predicted_new(ctx.observed.xyz, completer)
+        targets = find_targets(ctx, pn, planner.options, planner.organ_exponent, FreeSpace())
+        if cands is None:
+            cands, _ = planner.candidates(ctx, targets)
+        estimates[mode] = simulated_gain(cands, targets, ctx.intrinsics, len(targets.xyz))
+    truth = true_gains(cands.T_world_cam, capture_xyz, gt_keys, covered, voxel_m)
+    rows = []
+    for i in range(len(cands)):
+        row = {"candidate": cands.label(i), "radius_m": float(cands.radius_m[i]), "true_gain": int(truth[i])}
+        row.update({f"est_{m}": float(e[i]) for m, e in estimates.items()})
+        rows.append(row)
+    return rows
+
+
+def summarise_step(rows: list[dict[str, Any]], modes: list[str]) -> dict[str, Any]:
+    """Per mode: Spearman's ρ of estimated vs true gain, the true gain of the estimate's pick as a share of the
+    best true gain, and the picked radius; plus the best candidate's radius."""
+    true = np.array([r["true_gain"] for r in rows], float)
+    best = int(np.argmax(true))
+    out: dict[str, Any] = {"candidates": len(rows), "best_true_gain": int(true[best]),
+                           "best_radius_m": rows[best]["radius_m"]}
+    for m in modes:
+        est = np.array([r[f"est_{m}"] for r in rows], float)
+        pick = int(np.argmax(est))
+        rho = spearmanr(est, true).statistic if np.ptp(est) > 0 and np.ptp(true) > 0 else float("nan")
+        out |= {f"rho_{m}": float(rho), f"pick_share_{m}": float(true[pick] / max(true[best], 1.0)),
+                f"pick_radius_{m}": rows[pick]["radius_m"]}
+    return out
