@@ -60,6 +60,8 @@ def main() -> None:
     ap.add_argument("--planners", default="even:11,volumetric,whole,semp,sim")
     ap.add_argument("--ckpt", default=None, help="completion checkpoint (default: the shipped one, if present)")
     ap.add_argument("--random-ckpt", action="store_true", help="time pred/whole/semp with a random-init model")
+    ap.add_argument("--no-visibility", action="store_true", help="skip the 81-render visibility pass (planning "
+                    "times are unchanged; coverage_visible and the visibility time are then not measured)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "nbv.json"))
     args = ap.parse_args()
 
@@ -90,7 +92,8 @@ def main() -> None:
         gt = ground_truth_samples(geom.target, cfg, target.plant_id, 0)
         arm = ArmModel(cfg.arm, geom.centre_world)
         t1 = time.perf_counter()
-        vis = compute_visibility(camera, gt, geom.centre_world, cfg, arm.is_reachable, max(p.views for p in planners))
+        vis = None if args.no_visibility else compute_visibility(camera, gt, geom.centre_world, cfg, arm.is_reachable,
+                                                                   max(p.views for p in planners))
         t2 = time.perf_counter()
         row = {"plant": target.plant_id, "gt_points": len(gt), "setup_s": round(t1 - t0, 3),
                "visibility_s": round(t2 - t1, 3), "episodes": {}}
@@ -120,6 +123,7 @@ def main() -> None:
         "plan_s_per_view_p90": {k: round(float(np.percentile(v, 90)), 4) for k, v in plan_views.items() if v},
         "episode_s_mean": {p.label: round(float(np.mean([r["episodes"][p.label]["episode_s"] for r in per_plant])), 3)
                            for p in planners},
+        "visibility_pass": not args.no_visibility,
         "setup_plus_visibility_s_mean": round(float(np.mean([r["setup_s"] + r["visibility_s"] for r in per_plant])),
                                               3),
         "plants": per_plant,
