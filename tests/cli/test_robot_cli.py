@@ -17,7 +17,7 @@ from tests.sessions.bags import write_bag
 
 runner = CliRunner()
 CI = str(Path(__file__).resolve().parents[2] / "configs" / "ci.yaml")
-PLANNERS = ("even:11", "whole", "semp")
+PLANNERS = ("even:11", "whole", "semp", "sim")
 PLANT = "user:plant"
 
 
@@ -73,7 +73,7 @@ def test_export_then_fuse_and_plan_view_per_step_reproduce_run_nbv(run_dir, expo
         assert view["moved"] and view["reachable"] and view["ik_ok"] and len(view["q_rad"]) == 6
         assert np.allclose(view["camera_xyz_m"], T_run[:3, 3])
         assert set(view["timings_s"]) == {"completion", "candidates", "hpr", "other"}
-        if k > 0 and label != "even:11":
+        if k > 0 and label in ("whole", "semp"):
             assert (session / "next_view_predicted.ply").is_file()
         r = runner.invoke(app, _fuse_args(session, config, export / "captures" / f"{k:04d}",
                                           session / "next_view.json"))
