@@ -48,7 +48,7 @@ def make_disparity_fn(cfg: NBVConfig) -> DisparityFn | None:
         return None
     from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
 
-    ckpt = resolve_stereo_checkpoint(cfg) if cfg.depth_source == "net" else None
+    ckpt = stereo_checkpoint(cfg.stereo_ckpt, "nbv.stereo_ckpt") if cfg.depth_source == "net" else None
     return make_matcher(cfg.depth_source, episode_intrinsics(cfg).fx, STEREO_BASELINE_M, ckpt, cfg.device,
                         cfg.stereo_filters)
 
@@ -92,11 +92,12 @@ def _raw_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | 
     return confident
 
 
-def resolve_stereo_checkpoint(cfg: NBVConfig) -> str:
-    """`cfg.stereo_ckpt`, or the shipped `data/models/stereo_tiny.pt`; a ConfigError naming the file if absent."""
-    path = Path(cfg.stereo_ckpt) if cfg.stereo_ckpt else DEFAULT_STEREO_CKPT
+def stereo_checkpoint(stereo_ckpt: str | None, field: str) -> str:
+    """The stereo checkpoint of config field `field` (its value `stereo_ckpt`), or the shipped
+    `data/models/stereo_tiny.pt`; a ConfigError naming the field and the file if absent."""
+    path = Path(stereo_ckpt) if stereo_ckpt else DEFAULT_STEREO_CKPT
     if not path.is_file():
-        raise ConfigError(f"nbv.stereo_ckpt: no stereo checkpoint at {path}; train one with "
+        raise ConfigError(f"{field}: no stereo checkpoint at {path}; train one with "
                           "`make train-default-stereo` or pass --stereo-ckpt")
     return str(path)
 

@@ -23,8 +23,8 @@ from sempnbv_cli.episodes.results import read_episode_json
 from sempnbv_cli.episodes.runner import resolve_planners
 from sempnbv_cli.episodes.targets import build_target_geometry, resolve_targets
 from sempnbv_cli.errors import InputError
-from sempnbv_cli.io.atomic import atomic_path, write_json, write_text
-from sempnbv_cli.io.images import write_png
+from sempnbv_cli.io.atomic import write_json, write_text
+from sempnbv_cli.io.images import write_image_png, write_npy
 from sempnbv_cli.plants.library import PlantCache
 from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
 
@@ -79,15 +79,14 @@ def export_episode(run: str | Path, plant_id: str, out: str | Path, planner: str
         folder = out / "captures" / f"{k:04d}"
         if cfg.depth_source == "gt":
             frame = camera.renderer.render(T, intr, rgb=False)
-            with atomic_path(folder / "depth.npy") as tmp, open(tmp, "wb") as f:
-                np.save(f, frame.depth.astype(np.float32))
+            write_npy(folder / "depth.npy", frame.depth.astype(np.float32))
         else:
             frame = camera.stereo_frame(T)
-            write_png(folder / "left.png", frame.rgb_left)
-            write_png(folder / "right.png", frame.rgb_right)
-        write_png(folder / "semantic.png", frame.semantic.astype(np.uint8))
-        write_png(folder / "target_mask.png", frame.instance == geom.instance)
-        write_png(folder / "obstacle_mask.png", (frame.instance > 0) & (frame.instance != geom.instance))
+            write_image_png(folder / "left.png", frame.rgb_left)
+            write_image_png(folder / "right.png", frame.rgb_right)
+        write_image_png(folder / "semantic.png", frame.semantic.astype(np.uint8))
+        write_image_png(folder / "target_mask.png", frame.instance == geom.instance)
+        write_image_png(folder / "obstacle_mask.png", (frame.instance > 0) & (frame.instance != geom.instance))
         write_json(folder / "pose.json", {"T_world_cam": T.tolist(), "K": intr.K.tolist(), "width_px": intr.width_px,
                                           "height_px": intr.height_px, "baseline_m": STEREO_BASELINE_M})
         captures.append(folder)

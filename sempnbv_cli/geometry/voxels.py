@@ -57,10 +57,18 @@ def count_unique_voxels(xyz: np.ndarray, voxel_m: float) -> int:
     return len(unique_voxel_keys(xyz, voxel_m))
 
 
-def _majority(inverse: np.ndarray, values: np.ndarray, n_groups: int) -> np.ndarray:
-    """Most frequent value per group (ties → the smallest value); inverse (N,) in [0, n_groups)."""
+#: Above this many (group, value) cells the majority vote sorts instead of counting in a dense table.
+_DENSE_VOTES = 1 << 24
+
+
+def majority_per_group(inverse: np.ndarray, values: np.ndarray, n_groups: int) -> np.ndarray:
+    """Most frequent value per group (ties → the smallest value; 0 for an empty group); inverse (N,) in
+    [0, n_groups), values (N,) non-negative integers. Returns (n_groups,) of values' dtype."""
     vmax = int(values.max()) + 1 if len(values) else 1
     pair = inverse.astype(np.int64) * vmax + values.astype(np.int64)
+    if n_groups * vmax <= _DENSE_VOTES:      # few labels (organs): one bincount, argmax takes the first maximum
+        votes = np.bincount(pair, minlength=n_groups * vmax).reshape(n_groups, vmax)
+        return np.argmax(votes, axis=1).astype(values.dtype)
     upair, counts = np.unique(pair, return_counts=True)
     group, val = upair // vmax, upair % vmax
     order = np.lexsort((val, -counts, group))       # by group, then count desc, then value asc
@@ -97,8 +105,8 @@ def voxel_downsample(points: LabeledPoints, voxel_m: float, label_mode: str = "m
     if label_mode == "first":
         sem, ins = points.semantic[first_idx], points.instance[first_idx]
     else:
-        sem = _majority(inverse, points.semantic, n)
-        ins = _majority(inverse, points.instance, n)
+        sem = majority_per_group(inverse, points.semantic, n)
+        ins = majority_per_group(inverse, points.instance, n)
     rgb = None
     if points.rgb is not None:
         counts = np.bincount(inverse, minlength=n).astype(np.float64)

@@ -1,4 +1,5 @@
-"""Image and array files of real captures: `.npy` arrays and PNG/JPEG/TIFF images, read with a one-line error."""
+"""Image and array files: `.npy` arrays and PNG/JPEG/TIFF images, read with a one-line error and written
+atomically."""
 
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def read_array(path: str | Path) -> np.ndarray:
     return img
 
 
-def write_png(path: str | Path, image: np.ndarray) -> Path:
+def write_image_png(path: str | Path, image: np.ndarray) -> Path:
     """An (H,W) uint8/uint16 or (H,W,3) RGB uint8 image as PNG, atomically."""
     import cv2
 
@@ -50,3 +51,12 @@ def write_png(path: str | Path, image: np.ndarray) -> Path:
     if not ok:
         raise InputError(f"{path}: cannot encode as PNG")
     return write_bytes(path, buf.tobytes())
+
+
+def write_npy(path: str | Path, array: np.ndarray) -> Path:
+    """An array as `.npy`, atomically."""
+    from sempnbv_cli.io.atomic import atomic_path
+
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.save(f, np.asarray(array))
+    return Path(path)

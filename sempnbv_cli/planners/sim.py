@@ -31,7 +31,13 @@ from scipy.spatial import cKDTree
 
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.backproject import pixel_indices_batch
-from sempnbv_cli.geometry.voxels import pack_voxel_indices, unique_voxel_keys, voxel_centres, voxel_keys
+from sempnbv_cli.geometry.voxels import (
+    majority_per_group,
+    pack_voxel_indices,
+    unique_voxel_keys,
+    voxel_centres,
+    voxel_keys,
+)
 from sempnbv_cli.planners.base import PlanContext, PlanResult
 from sempnbv_cli.planners.candidates import RichCandidates, admissible_rich, obstacle_distance, weighted_centroids
 from sempnbv_cli.planners.prediction import completion_input, predict_complete, predicted_new_points
@@ -125,10 +131,7 @@ class FreeSpace:
 def voxel_labels(keys: np.ndarray, semantic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sorted unique voxel keys (K,) of points' keys (N,) and each voxel's majority label (K,) (ties → smaller id)."""
     occupied, inv = np.unique(keys, return_inverse=True)
-    sem = np.asarray(semantic, np.int64).reshape(-1)
-    n_labels = int(sem.max()) + 1 if len(sem) else 1
-    votes = np.bincount(inv * n_labels + sem, minlength=len(occupied) * n_labels).reshape(-1, n_labels)
-    return occupied, np.argmax(votes, axis=1)
+    return occupied, majority_per_group(inv, np.asarray(semantic, np.int64).reshape(-1), len(occupied))
 
 
 def predicted_missing(pn_xyz: np.ndarray, observed_xyz: np.ndarray, omap: OccupancyMap, cams_xyz: np.ndarray,

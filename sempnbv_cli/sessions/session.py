@@ -48,7 +48,13 @@ from typing import Any
 import numpy as np
 
 from sempnbv_cli.config.robot import FuseConfig, PlanViewConfig
-from sempnbv_cli.episodes.capture import make_matcher, obstacle_points, sensed_depth, target_points
+from sempnbv_cli.episodes.capture import (
+    make_matcher,
+    obstacle_points,
+    sensed_depth,
+    stereo_checkpoint,
+    target_points,
+)
 from sempnbv_cli.episodes.episode import (
     ReachabilityMemo,
     call_planner,
@@ -372,19 +378,11 @@ class Session:
             return sensed_depth(cap["disparity_px"], fx, self.cfg.baseline_m, trunc)
         key = (self.cfg.stereo, fx, self.cfg.baseline_m)
         if key not in self._matchers:
-            self._matchers[key] = make_matcher(self.cfg.stereo, fx, self.cfg.baseline_m, self._stereo_ckpt(),
-                                               self.cfg.device, self.cfg.stereo_filters)
+            ckpt = stereo_checkpoint(self.cfg.stereo_ckpt, "fuse.stereo_ckpt") if self.cfg.stereo == "net" else None
+            self._matchers[key] = make_matcher(self.cfg.stereo, fx, self.cfg.baseline_m, ckpt, self.cfg.device,
+                                               self.cfg.stereo_filters)
         return sensed_depth(self._matchers[key](cap["left"], cap["right"]), fx, self.cfg.baseline_m, trunc)
 
-    def _stereo_ckpt(self) -> str | None:
-        if self.cfg.stereo != "net":
-            return None
-        from sempnbv_cli.models.stereo.predict_io import DEFAULT_STEREO_CKPT
-
-        path = Path(self.cfg.stereo_ckpt) if self.cfg.stereo_ckpt else DEFAULT_STEREO_CKPT
-        if not path.is_file():
-            raise InputError(f"fuse.stereo_ckpt: no stereo checkpoint at {path}")
-        return str(path)
 
     def _write_capture(self, index: int, arrays: dict[str, np.ndarray], files: dict[str, str | Path],
                        record: dict[str, Any]) -> None:

@@ -57,3 +57,16 @@ def test_voxel_downsample_majority_first_and_centroid():
     np.testing.assert_array_equal(first.semantic, [1, 3])
     np.testing.assert_allclose(first.xyz[1], [0.015, 0.005, 0.005], atol=1e-7)
     np.testing.assert_array_equal(inv, [0, 0, 0, 1])
+
+
+def test_majority_vote_counts_and_sorts_alike(monkeypatch):
+    from sempnbv_cli.geometry import voxels
+
+    rng = np.random.default_rng(0)
+    inverse, values = rng.integers(0, 30, 500), rng.integers(0, 4, 500).astype(np.uint8)
+    dense = voxels.majority_per_group(inverse, values, 31)            # group 30 is empty → 0
+    monkeypatch.setattr(voxels, "_DENSE_VOTES", 0)
+    np.testing.assert_array_equal(voxels.majority_per_group(inverse, values, 31), dense)
+    counts = np.zeros((31, 4), int)
+    np.add.at(counts, (inverse, values), 1)
+    np.testing.assert_array_equal(dense, counts.argmax(axis=1))

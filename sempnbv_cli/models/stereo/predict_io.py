@@ -13,7 +13,7 @@ import numpy as np
 import sempnbv_cli
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.geometry.backproject import backproject_depth
-from sempnbv_cli.io.atomic import atomic_path, write_bytes
+from sempnbv_cli.io.images import read_array, write_image_png, write_npy
 from sempnbv_cli.io.ply import write_points_ply
 from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
 from sempnbv_cli.sensors.stereo import depth_from_disparity
@@ -27,14 +27,12 @@ DEFAULT_STEREO_CKPT = Path(sempnbv_cli.__file__).resolve().parent.parent / "data
 
 
 def read_image_rgb(path: str | Path) -> np.ndarray:
-    """An image file (PNG, JPEG, … anything OpenCV reads) as (H,W,3) uint8 RGB; grey images are expanded."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: image file not found")
-    bgr = cv2.imread(str(p), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise InputError(f"{p}: not a readable image (expected PNG or JPEG)")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    """An 8-bit image file (PNG, JPEG, … `io.images.IMAGE_SUFFIXES`) as (H,W,3) uint8 RGB; grey images are
+    expanded."""
+    img = read_array(path)
+    if Path(path).suffix.lower() == ".npy" or img.dtype != np.uint8 or img.ndim not in (2, 3):
+        raise InputError(f"{path}: not a readable image (expected an 8-bit grey or colour PNG or JPEG)")
+    return np.repeat(img[..., None], 3, axis=2) if img.ndim == 2 else img
 
 
 def read_stereo_pair(left: str | Path, right: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -86,19 +84,6 @@ def camera_matrix(width_px: int, height_px: int, fx_px: float) -> np.ndarray:
     return np.array([[fx_px, 0.0, width_px / 2.0], [0.0, fx_px, height_px / 2.0], [0.0, 0.0, 1.0]])
 
 
-def _write_npy(path: Path, array: np.ndarray) -> Path:
-    with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.save(f, array)
-    return path
-
-
-def _write_png_rgb(path: Path, rgb: np.ndarray) -> Path:
-    ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    if not ok:
-        raise OSError(f"{path}: PNG encoding failed")
-    return write_bytes(path, buf.tobytes())
-
-
 def write_prediction(out_dir: str | Path, disparity_px: np.ndarray, fx_px: float | None = None,
                      baseline_m: float | None = None) -> dict[str, Path]:
     """Write disparity.npy (float32 px, NaN invalid) and disparity.png, and with fx and baseline depth.npy
@@ -107,11 +92,11 @@ def write_prediction(out_dir: str | Path, disparity_px: np.ndarray, fx_px: float
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     disparity_px = np.asarray(disparity_px, dtype=np.float32)
-    paths = {"disparity": _write_npy(out / "disparity.npy", disparity_px),
-             "preview": _write_png_rgb(out / "disparity.png", colourise_disparity(disparity_px))}
+    paths = {"disparity": write_npy(out / "disparity.npy", disparity_px),
+             "preview": write_image_png(out / "disparity.png", colourise_disparity(disparity_px))}
     if fx_px is not None and baseline_m is not None:
         depth = depth_from_disparity(disparity_px, fx_px, baseline_m)
-        paths["depth"] = _write_npy(out / "depth.npy", depth)
+        paths["depth"] = write_npy(out / "depth.npy", depth)
         h, w = depth.shape
         points = backproject_depth(depth, camera_matrix(w, h, fx_px), np.eye(4))
         paths["points"] = write_points_ply(out / "points.ply", points, {
