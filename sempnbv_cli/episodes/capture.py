@@ -4,7 +4,7 @@ Depth source `gt` is the raycast renderer's planar depth (truncated at `depth_tr
 ground-truth depth the authors used. `sgbm` and `net` render the stereo RGB pair (with sensor noise drawn
 from a generator seeded by the pose) and take depth = fx·B/d from the disparity that OpenCV SGBM or the
 learned stereo network estimates, after the per-pixel filters of `nbv.stereo_filters` (left-right
-consistency, the network's confidence, flying pixels; sensors.depth_filters). In every case the target is
+consistency, the network's confidence, flying pixels; fusion.depth_filters). In every case the target is
 segmented by the renderer's instance ids, as the paper takes its 2-D segmentation from a separate model (their
 per-colour masks). The ground-truth capture (`capture_gt`) stays available for what measures rather than
 senses: the visibility pass behind `coverage_visible_*` and the oracle's probe. Captures are memoised by pose.
@@ -14,24 +14,16 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
-from sempnbv_cli.config.nbv import NBVConfig, StereoFilters
+from sempnbv_cli.config.nbv import NBVConfig
 from sempnbv_cli.errors import ConfigError
-from sempnbv_cli.geometry.backproject import backproject_depth
+from sempnbv_cli.fusion.matchers import DisparityFn, stereo_checkpoint, stereo_matcher
+from sempnbv_cli.fusion.points import obstacle_points, sensed_depth, target_points
 from sempnbv_cli.geometry.types import LabeledPoints
-from sempnbv_cli.models.stereo.predict_io import DEFAULT_STEREO_CKPT
 from sempnbv_cli.render.backends import make_renderer
-from sempnbv_cli.sensors.depth_filters import trusted_disparity
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics, intrinsics_preset
-from sempnbv_cli.sensors.stereo import depth_from_disparity
-
-#: A stereo matcher: (left (H,W,3) uint8, right (H,W,3) uint8) → left-view disparity (H,W) float px, NaN or
-#: ≤ 0 where it has none.
-DisparityFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 def check_depth_source(cfg: NBVConfig) -> None:
@@ -43,63 +35,14 @@ def check_depth_source(cfg: NBVConfig) -> None:
 def make_disparity_fn(cfg: NBVConfig) -> DisparityFn | None:
     """The stereo matcher of `cfg.depth_source` (None for `gt`): SGBM with the camera's fx and the rig's
     baseline, or the learned network from `cfg.stereo_ckpt` (default: the shipped model), followed by the
-    per-pixel filters of `cfg.stereo_filters` (sensors.depth_filters) when they are enabled."""
+    per-pixel filters of `cfg.stereo_filters` (fusion.depth_filters) when they are enabled."""
     if cfg.depth_source == "gt":
         return None
     from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M
 
     ckpt = stereo_checkpoint(cfg.stereo_ckpt, "nbv.stereo_ckpt") if cfg.depth_source == "net" else None
-    return make_matcher(cfg.depth_source, episode_intrinsics(cfg).fx, STEREO_BASELINE_M, ckpt, cfg.device,
+    return stereo_matcher(cfg.depth_source, episode_intrinsics(cfg).fx, STEREO_BASELINE_M, ckpt, cfg.device,
                         cfg.stereo_filters)
-
-
-def make_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | None, device: str,
-                 filters: StereoFilters | None = None) -> DisparityFn:
-    """The stereo matcher `sgbm` (OpenCV SGBM for this fx and baseline) or `net` (the network of stereo_ckpt),
-    followed by the per-pixel `filters` (sensors.depth_filters) when given and enabled."""
-    enabled = filters is not None and filters.enabled
-    matcher = _raw_matcher(kind, fx_px, baseline_m, stereo_ckpt, device,
-                           filters.net_max_spread_px if enabled else 0.0)
-    if not enabled:
-        return matcher
-
-    def filtered(left: np.ndarray, right: np.ndarray) -> np.ndarray:
-        return trusted_disparity(matcher, left, right, filters.lr_max_diff_px, filters.flying_max_rel_step,
-                                 filters.flying_radius_px)
-    return filtered
-
-
-def _raw_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | None, device: str,
-                 net_max_spread_px: float) -> DisparityFn:
-    """The matcher alone; the network drops its ambiguous pixels itself when `net_max_spread_px` > 0."""
-    if kind == "sgbm":
-        from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
-
-        sgbm_cfg = SGBMConfig()
-
-        def sgbm(left: np.ndarray, right: np.ndarray) -> np.ndarray:
-            return sgbm_disparity(left, right, sgbm_cfg, fx_px=fx_px, baseline_m=baseline_m)
-        return sgbm
-    from sempnbv_cli.models.stereo.inference import load_stereo_predictor
-
-    predictor = load_stereo_predictor(stereo_ckpt, device)
-    if net_max_spread_px <= 0:
-        return predictor.predict
-
-    def confident(left: np.ndarray, right: np.ndarray) -> np.ndarray:
-        disparity, spread = predictor.predict_with_spread(left, right)
-        return np.where(spread <= net_max_spread_px, disparity, np.nan).astype(np.float32)
-    return confident
-
-
-def stereo_checkpoint(stereo_ckpt: str | None, field: str) -> str:
-    """The stereo checkpoint of config field `field` (its value `stereo_ckpt`), or the shipped
-    `data/models/stereo_tiny.pt`; a ConfigError naming the field and the file if absent."""
-    path = Path(stereo_ckpt) if stereo_ckpt else DEFAULT_STEREO_CKPT
-    if not path.is_file():
-        raise ConfigError(f"{field}: no stereo checkpoint at {path}; train one with "
-                          "`make train-default-stereo` or pass --stereo-ckpt")
-    return str(path)
 
 
 def _pose_seed(seed: int, T_world_cam: np.ndarray) -> int:
@@ -219,45 +162,7 @@ class TargetCamera:
         self._memo_others = {k: v for k, v in self._memo_others.items() if k in kept}
 
 
-#: Voxel of the neighbours' obstacle points (clearance needs no finer grid).
-OBSTACLE_VOXEL_M = 0.005
-
-
 def _other_plants(frame, target_instance: int) -> np.ndarray:
     """World points (N,3) float64 of the frame's pixels on plants other than the target, one per 5 mm voxel."""
     mask = (frame.instance > 0) & (frame.instance != target_instance)
     return obstacle_points(frame.depth, frame.K, frame.T_world_cam, mask)
-
-
-# --- the sensed-depth → labelled world points step, shared by the episodes and `sempnbv fuse` (sessions/session.py)
-
-def sensed_depth(disparity_px: np.ndarray, fx_px: float, baseline_m: float, depth_trunc_m: float) -> np.ndarray:
-    """Planar depth (H,W) float32 m of a matcher's disparity (H,W) px, fx·B/d; 0 where the disparity is NaN or
-    ≤ 0 and beyond `depth_trunc_m`."""
-    disparity = np.asarray(disparity_px, dtype=np.float32)
-    disparity = np.where(np.isfinite(disparity) & (disparity > 0), disparity, 0.0).astype(np.float32)
-    depth = depth_from_disparity(disparity, float(fx_px), float(baseline_m))
-    depth[depth > depth_trunc_m] = 0.0
-    return depth
-
-
-def target_points(depth_m: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, target_mask: np.ndarray,
-                  semantic: np.ndarray | None = None, instance: np.ndarray | None = None) -> LabeledPoints:
-    """The target's world-frame labelled points of one view: the pixels with depth (H,W) m > 0 inside
-    target_mask (H,W) bool, back-projected with K (3,3) and T_world_cam (4,4); labels from semantic (H,W)
-    uint8 and instance (H,W) uint16 (0 where absent). What FusedCloud.add takes."""
-    return backproject_depth(depth_m, K, T_world_cam, semantic, instance, mask=target_mask)
-
-
-def obstacle_points(depth_m: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, obstacle_mask: np.ndarray
-                    ) -> np.ndarray:
-    """World points (N,3) float64 of the pixels with depth inside obstacle_mask (H,W) bool (the neighbouring
-    plants), one per 5 mm voxel (OBSTACLE_VOXEL_M): a planner's obstacles."""
-    from sempnbv_cli.geometry.voxels import voxel_keys
-
-    mask = np.asarray(obstacle_mask, bool) & (np.asarray(depth_m) > 0)
-    if not mask.any():
-        return np.zeros((0, 3))
-    xyz = backproject_depth(depth_m, K, T_world_cam, mask=mask).xyz.astype(np.float64)
-    _, first = np.unique(voxel_keys(xyz, OBSTACLE_VOXEL_M), return_index=True)
-    return xyz[first]

@@ -20,11 +20,11 @@ import numpy as np
 
 from sempnbv_cli.config.nbv import NBVConfig
 from sempnbv_cli.episodes.capture import TargetCamera
-from sempnbv_cli.episodes.fusion import FusedCloud
 from sempnbv_cli.episodes.targets import TargetGeometry, TargetPlant
 from sempnbv_cli.episodes.visibility import Visibility, ground_truth_samples
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.eval.coverage import CoverageTracker
+from sempnbv_cli.fusion.cloud import FusedCloud
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.planners import PlannerSpec, make_planner
 from sempnbv_cli.planners.base import TIMING_KEYS, PlanContext, Planner

@@ -48,13 +48,6 @@ from typing import Any
 import numpy as np
 
 from sempnbv_cli.config.robot import FuseConfig, PlanViewConfig
-from sempnbv_cli.episodes.capture import (
-    make_matcher,
-    obstacle_points,
-    sensed_depth,
-    stereo_checkpoint,
-    target_points,
-)
 from sempnbv_cli.episodes.episode import (
     ReachabilityMemo,
     call_planner,
@@ -63,8 +56,10 @@ from sempnbv_cli.episodes.episode import (
     plain_info,
     plan_context,
 )
-from sempnbv_cli.episodes.fusion import FusedCloud
 from sempnbv_cli.errors import InputError
+from sempnbv_cli.fusion.cloud import FusedCloud
+from sempnbv_cli.fusion.matchers import stereo_checkpoint, stereo_matcher
+from sempnbv_cli.fusion.points import obstacle_points, sensed_depth, target_points
 from sempnbv_cli.io.atomic import atomic_path, remove_stale_temps, write_json
 from sempnbv_cli.io.manifest import lock_folder
 from sempnbv_cli.io.ply import write_points_ply
@@ -379,7 +374,7 @@ class Session:
         key = (self.cfg.stereo, fx, self.cfg.baseline_m)
         if key not in self._matchers:
             ckpt = stereo_checkpoint(self.cfg.stereo_ckpt, "fuse.stereo_ckpt") if self.cfg.stereo == "net" else None
-            self._matchers[key] = make_matcher(self.cfg.stereo, fx, self.cfg.baseline_m, ckpt, self.cfg.device,
+            self._matchers[key] = stereo_matcher(self.cfg.stereo, fx, self.cfg.baseline_m, ckpt, self.cfg.device,
                                                self.cfg.stereo_filters)
         return sensed_depth(self._matchers[key](cap["left"], cap["right"]), fx, self.cfg.baseline_m, trunc)
 

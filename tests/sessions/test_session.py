@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from sempnbv_cli.config.robot import FuseConfig, PlanViewConfig
-from sempnbv_cli.episodes.fusion import FusedCloud
 from sempnbv_cli.errors import InputError
+from sempnbv_cli.fusion.cloud import FusedCloud
 from sempnbv_cli.planners import PLANNERS
 from sempnbv_cli.planners.base import PlanResult
 from sempnbv_cli.sensors.poses import look_at

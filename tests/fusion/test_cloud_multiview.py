@@ -3,7 +3,7 @@ labels from every point; noise seen by one view only is dropped."""
 
 import numpy as np
 
-from sempnbv_cli.episodes.fusion import FusedCloud
+from sempnbv_cli.fusion.cloud import FusedCloud
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.geometry.voxels import voxel_keys
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from sempnbv_cli.episodes.fusion import FusedCloud
+from sempnbv_cli.fusion.cloud import FusedCloud
 from sempnbv_cli.geometry.pointsets import concatenate_points
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.geometry.voxels import voxel_downsample

@@ -4,7 +4,7 @@ right view, flying pixels at a depth edge, and the composed filter."""
 import numpy as np
 import pytest
 
-from sempnbv_cli.sensors.depth_filters import left_right_consistent, not_flying, right_view_disparity, trusted_disparity
+from sempnbv_cli.fusion.depth_filters import left_right_consistent, not_flying, right_view_disparity, trusted_disparity
 
 
 def _brute_force_lr(dl, dr, max_diff):
