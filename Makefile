@@ -17,13 +17,14 @@ STEREO_DATA ?= runs/quick_stereo
 STEREO_GENERIC ?= runs/quick_stereo_generic
 STEREO_RUNS ?= runs/stereo
 STEREO_MODEL ?= data/models/stereo_tiny.pt
+STEREO_REAL ?= runs/stereo_real
 # `make reproduce-paper`: cpu (default: configs/quick.yaml, ≈ 2–2.5 h on 2 cores), ci (configs/ci.yaml, minutes) or
 # paper (configs/paper.yaml, for a GPU or a cluster); everything goes under REPRODUCE_OUT.
 SCALE ?= cpu
 REPRODUCE_OUT ?= runs/reproduce-$(SCALE)
 
 .PHONY: setup demo test test-all bench lint clean train-default train-default-stereo reproduce-paper eval-planning \
-	gain-audit
+	gain-audit eval-stereo-real
 
 setup: $(STAMP)
 
@@ -53,7 +54,7 @@ demo: setup
 	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --planner even:11,even:4,volumetric,whole,sim \
 		--set nbv.visibility=false --out $(DEMO_OUT)/nbv
 	$(BIN)/sempnbv report $(DEMO_OUT)/nbv data/models/completion_tiny_eval data/models/stereo_tiny_eval \
-		--out $(DEMO_OUT)/report
+		data/models/stereo_tiny_eval_real --out $(DEMO_OUT)/report
 	@echo "demo report: $(DEMO_OUT)/report/report.html (Markdown twin report.md; fused clouds under $(DEMO_OUT)/nbv/clouds)"
 
 test: setup
@@ -102,6 +103,14 @@ train-default-stereo: setup
 	$(BIN)/sempnbv eval-stereo --config configs/quick.yaml --data $(STEREO_DATA)/stereo.h5 \
 		--ckpt "tiny · generic only=$(STEREO_RUNS)/generic/best.pt" --ckpt "tiny · plants=$(STEREO_RUNS)/plants/best.pt" \
 		--ckpt "tiny · generic → plants=$(STEREO_MODEL)" --out $(dir $(STEREO_MODEL))stereo_tiny_eval
+	$(MAKE) eval-stereo-real
+
+# Table II on real photographs (Middlebury 2014 Motorcycle, from the scikit-image wheel): SGBM and the shipped
+# network, seconds on one core.
+eval-stereo-real: setup
+	$(BIN)/sempnbv gen-dataset --kind stereo-real --out $(STEREO_REAL)
+	$(BIN)/sempnbv eval-stereo --config configs/quick.yaml --data $(STEREO_REAL)/stereo_real.h5 \
+		--ckpt "tiny · generic → plants=$(STEREO_MODEL)" --out $(dir $(STEREO_MODEL))stereo_tiny_eval_real
 
 # The paper's evidence end to end (tools/reproduce_paper.sh): datasets → completion and stereo training → Table I and
 # II → NBV episodes of every planner and ablation, GT and stereo depth → `sempnbv report`. Rerun to resume.

@@ -6,7 +6,9 @@ Fills the blocks between `<!-- BEGIN NAME -->` and `<!-- END NAME -->` in README
 - `demo`: the `make demo` table from DEMO/episodes.csv (means over the episodes of each planner);
 - `planning`: the headline sections of the planning evaluation's `compare` reports under PLANNING (budgets,
   views to reach even-space-8, organ-aware vs whole-plant, completion ablation; and the budgets of the plants of
-  kinds the library does not contain).
+  kinds the library does not contain);
+- `stereo-real`: Table II on real photographs from eval-stereo's table2.json (default: the shipped model's,
+  `make eval-stereo-real`).
 A block whose inputs are missing is left as it is, with a line saying so on stderr.
 """
 
@@ -92,14 +94,33 @@ def fill(readme: str, name: str, body: str) -> str:
     return pat.sub(lambda m: m.group(1) + body.strip() + "\n" + m.group(2), readme)
 
 
+def stereo_real_table(table2: Path) -> str | None:
+    """Table II rows (all pixels) of a real-photograph evaluation, or None when the file is missing."""
+    import json
+
+    if not table2.is_file():
+        return None
+    result = json.loads(table2.read_text())
+    out = ["| method | Bad 0.5 % | Bad 2.0 % | Bad 4.0 % | Bad 5.0 % | EPE px | density % | s / pair (1 core) |",
+           "|---|---|---|---|---|---|---|---|"]
+    for label, row in result["rows"].items():
+        m = row["all"]
+        out.append(f"| {label} | {m['bad_0.5']:.2f} | {m['bad_2.0']:.2f} | {m['bad_4.0']:.2f} | {m['bad_5.0']:.2f} | "
+                   f"{m['epe_px']:.2f} | {m['density_pct']:.1f} | {row['s_per_pair']:.2f} |")
+    return "\n".join(out) + f"\n\n{result['title']}, {result['pairs']} pair (`{shown(table2)}`)."
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--demo", type=Path, default=ROOT / "runs" / "demo" / "nbv")
     ap.add_argument("--planning", type=Path, default=ROOT / "docs" / "results" / "planning")
+    ap.add_argument("--stereo-real", type=Path,
+                    default=ROOT / "data" / "models" / "stereo_tiny_eval_real" / "table2.json")
     ap.add_argument("--readme", type=Path, default=ROOT / "README.md")
     args = ap.parse_args()
     text = args.readme.read_text()
-    for name, body in (("demo", demo_table(args.demo)), ("planning", planning_block(args.planning))):
+    for name, body in (("demo", demo_table(args.demo)), ("planning", planning_block(args.planning)),
+                       ("stereo-real", stereo_real_table(args.stereo_real))):
         if body is None:
             print(f"readme_results: no inputs for the {name} block; left as it is", file=sys.stderr)
         else:

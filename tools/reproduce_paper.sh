@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # `make reproduce-paper [SCALE=cpu|ci|paper] [OUT=DIR]`: the paper's evidence end to end, then one report.
-#   scenes + datasets → train completion (tiny) ‖ train stereo (generic → plants) → export → Table I, Table II →
+#   scenes + datasets → train completion (tiny) ‖ train stereo (generic → plants) → export → Table I, Table II (plant renders; real photographs) →
 #   NBV episodes (even-space sweep, WholeNBV, Pred-NBV r100/1000/10000, SemP-NBV, Stem/Leaf/FlowerNBV, oracle,
 #   volumetric; ground-truth depth, then SGBM and learned stereo depth) → `sempnbv report`.
 # Every stage resumes where a killed run stopped: datasets keep their finished shards, training resumes from
@@ -60,6 +60,11 @@ log "Table I (completion) and Table II (stereo)"
   "$SEMPNBV" eval-stereo --config "$CONFIG" --data "$R/stereo_data/stereo.h5" \
     --ckpt "tiny · generic only=$R/stereo/generic/best.pt" --ckpt "tiny · generic → plants=$R/models/stereo.pt" \
     --out "$R/stereo_eval"
+"$SEMPNBV" gen-dataset --kind stereo-real --out "$R/stereo_real"
+[ -f "$R/stereo_eval_real/table2.json" ] ||
+  "$SEMPNBV" eval-stereo --config "$CONFIG" --data "$R/stereo_real/stereo_real.h5" \
+    --ckpt "tiny · generic only=$R/stereo/generic/best.pt" --ckpt "tiny · generic → plants=$R/models/stereo.pt" \
+    --out "$R/stereo_eval_real"
 
 log "NBV episodes with ground-truth depth: $EVEN,$ORGANS"
 "$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${NBV_ONLY[@]}" --planner "$EVEN,$ORGANS" \
@@ -71,7 +76,7 @@ log "NBV episodes with SGBM and with learned stereo depth: even:11, whole, semp"
   --ckpt "$R/models/completion.pt" --depth net --stereo-ckpt "$R/models/stereo.pt" --out "$R/nbv/net"
 
 log "report"
-"$SEMPNBV" report "$R/completion_eval" "$R/stereo_eval" "$R/nbv/gt" "$R/nbv/sgbm" "$R/nbv/net" --out "$R/report"
+"$SEMPNBV" report "$R/completion_eval" "$R/stereo_eval" "$R/stereo_eval_real" "$R/nbv/gt" "$R/nbv/sgbm" "$R/nbv/net" --out "$R/report"
 for f in report.html report.md; do
   [ -s "$R/report/$f" ] || { echo "reproduce-paper: $R/report/$f was not written" >&2; exit 1; }
 done

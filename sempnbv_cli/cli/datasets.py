@@ -25,6 +25,7 @@ from sempnbv_cli.config.stereo_generic import StereoGenericRecipe
 from sempnbv_cli.datasets.build import build_dataset
 from sempnbv_cli.datasets.inspect import dataset_info, show_sample
 from sempnbv_cli.datasets.stereo_generic import build_stereo_generic
+from sempnbv_cli.datasets.stereo_real import build_stereo_real
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.executors import ExecutorSpec
 from sempnbv_cli.io.hdf5 import SPLITS
@@ -59,9 +60,11 @@ def _gen_dataset(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     kind: Annotated[str, typer.Option(
-        metavar="[plant|stereo-generic]",
+        metavar="[plant|stereo-generic|stereo-real]",
         help="plant: the plant datasets from rendered scenes; stereo-generic: the procedural shapes stereo set "
-             "(stereo_generic.h5, config section stereo_generic) for pre-training stereo networks.")] = "plant",
+             "(stereo_generic.h5, config section stereo_generic) for pre-training stereo networks; stereo-real: "
+             "real photographs with ground-truth disparity (stereo_real.h5, Middlebury 2014 Motorcycle as "
+             "scikit-image ships it) for testing matchers beyond our renderer.")] = "plant",
     scenes: Annotated[Path | None, typer.Option(
         help="Folder of scene JSON files (from gen-scenes); default: generate them from the config.")] = None,
     overrides: Overrides | None = None,
@@ -72,9 +75,14 @@ def _gen_dataset(
     and stereo pairs (left/right RGB + ground-truth disparity). Killed runs resume where they stopped."""
     with user_errors(ctx):
         overrides = overrides or {}
-        if kind not in ("plant", "stereo-generic"):
-            raise InputError(f"--kind {kind!r}: expected plant or stereo-generic")
+        if kind not in ("plant", "stereo-generic", "stereo-real"):
+            raise InputError(f"--kind {kind!r}: expected plant, stereo-generic or stereo-real")
         flags = DATASET_FLAGS.given(overrides)
+        if kind == "stereo-real":
+            if flags or scenes is not None:
+                raise InputError("--kind stereo-real takes only --out (the pair and its calibration are fixed)")
+            _gen_stereo_real(out)
+            return
         if kind == "stereo-generic":
             if "kinds" in flags or scenes is not None:
                 raise InputError("--only and --scenes apply to --kind plant only")
@@ -119,6 +127,17 @@ def _gen_stereo_generic(out: Path, config: Path | None, sets: list[str] | None, 
     record.finish(splits={s: v["count"] for s, v in splits.items()}, executor=spec.describe())
     counts = ", ".join(f"{s} {v['count']}" for s, v in splits.items())
     out_console.print(f"stereo-generic: {path} ({counts})")
+
+
+def _gen_stereo_real(out: Path) -> None:
+    """The real-photograph stereo set into out/stereo_real.h5 (+ stereo_real.manifest.json)."""
+    record = RunRecord(out, "stereo_real", {}, 0, name="stereo_real")
+    path = build_stereo_real(out)
+    record.add_output(path)
+    splits = dataset_info(path)["splits"]
+    record.finish(splits={s: v["count"] for s, v in splits.items()})
+    counts = ", ".join(f"{s} {v['count']}" for s, v in splits.items())
+    out_console.print(f"stereo-real: {path} ({counts})")
 
 
 @app.command()

@@ -105,6 +105,10 @@ class StereoH5Dataset(H5SplitDataset):
             attrs = dict(f.attrs)
         self.baseline_m = float(attrs["baseline_m"]) if "baseline_m" in attrs else None
         self.fx_px = float(np.asarray(attrs["K"])[0, 0]) if "K" in attrs else None
+        #: the set's own disparity search for SGBM (real photographs), else None (fx·B / min depth)
+        self.search_range_px = int(attrs["search_range_px"]) if "search_range_px" in attrs else None
+        title = attrs.get("title")
+        self.title = (title.decode() if isinstance(title, bytes) else str(title)) if title is not None else None
         self.rows = list(range(n)) if rows is None else [int(r) for r in rows]
         if any(r < 0 or r >= n for r in self.rows):
             raise InputError(f"{self.path}: rows outside the {split} split's {n} pairs")

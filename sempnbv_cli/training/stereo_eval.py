@@ -67,7 +67,7 @@ def evaluate_stereo(data: str | Path, checkpoints: dict[str, str | Path] | None 
     mean metrics, "s_per_pair", "kind", "checkpoint"?}}, "paper": PAPER_TABLE_II as dicts, "per_pair"}.
     `max_pairs`: the first k pairs. progress(event, **info): start(total), pair()."""
     from sempnbv_cli.models.stereo.inference import load_stereo_predictor
-    from sempnbv_cli.models.stereo.sgbm import sgbm_disparity
+    from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
     from sempnbv_cli.training.common import resolve_device
     from sempnbv_cli.workers import torch_threads
 
@@ -85,7 +85,7 @@ def evaluate_stereo(data: str | Path, checkpoints: dict[str, str | Path] | None 
     if progress is not None:
         progress("start", total=len(ds) * (len(checkpoints) + int(sgbm)))
     result: dict = {
-        "split": split, "data": str(data), "pairs": len(ds),
+        "split": split, "data": str(data), "pairs": len(ds), "title": ds.title,
         "aggregation": "per image, then the mean over images; pixels with 0 < gt < 192 px and valid ('all'), "
                        "and of those the plant pixels (semantic > 0, 'plant'); a missing prediction counts as an "
                        "error of |gt|",
@@ -95,8 +95,13 @@ def evaluate_stereo(data: str | Path, checkpoints: dict[str, str | Path] | None 
     # load every checkpoint before the first row runs: a bad file fails at once
     predictors = {label: load_stereo_predictor(path, device, iters) for label, path in checkpoints.items()}
     if sgbm:
+        # a set that states its disparity search (real photographs) is searched over that range
+        sgbm_range = ({"config": (sgbm_config or SGBMConfig()).model_copy(
+            update={"num_disparities": ds.search_range_px})} if ds.search_range_px
+            else {"config": sgbm_config, "fx_px": ds.fx_px, "baseline_m": ds.baseline_m})
+
         def run_sgbm(left: np.ndarray, right: np.ndarray) -> np.ndarray:
-            return sgbm_disparity(left, right, sgbm_config, fx_px=ds.fx_px, baseline_m=ds.baseline_m)
+            return sgbm_disparity(left, right, **sgbm_range)
 
         summary, per = _row(run_sgbm, ds, progress)
         result["rows"][SGBM_LABEL] = summary | {"kind": "sgbm"}
@@ -124,10 +129,12 @@ def table_markdown(result: dict) -> str:
     for s in PIXEL_SETS:
         for label, row in result["rows"].items():
             m = row[s]
+            if m.get("n_images") == 0:
+                continue                    # e.g. plant pixels of a set without organ labels
             dens = f"{m['density_pct']:.1f}" if np.isfinite(m.get("density_pct", np.nan)) else "—"
             lines.append(f"| {label} | {s} | {m['n_images']} | " + " | ".join(_cells(m)) +
                          f" | {dens} | {row['s_per_pair']:.2f} |")
-    for label, row in result["paper"].items():
+    for label, row in (result["paper"] if not result.get("title") else {}).items():
         lines.append(f"| Paper: Selective-IGEV trained on {label} | all |  | " + " | ".join(_cells(row)) + " |  |  |")
     notes = [
         "",
@@ -135,10 +142,12 @@ def table_markdown(result: dict) -> str:
         f"{result['aggregation']}.",
         "Bad x: % of evaluated pixels with |pred − gt| > x px; EPE: mean |pred − gt| px. Density: % of evaluated "
         "pixels with a prediction (SGBM leaves holes).",
-        "Paper: SemP-NBV Table II, Selective-IGEV on the authors' synthetic test set (another renderer, resolution "
-        "and plant set: a reference, not a like-for-like comparison).",
     ]
-    return "# Stereo: Table II\n\n" + head + "\n".join(lines) + "\n" + "\n".join(notes) + "\n"
+    if not result.get("title"):
+        notes.append("Paper: SemP-NBV Table II, Selective-IGEV on the authors' synthetic test set (another renderer, "
+                     "resolution and plant set: a reference, not a like-for-like comparison).")
+    title = f"# Stereo: Table II, {result['title']}" if result.get("title") else "# Stereo: Table II"
+    return title + "\n\n" + head + "\n".join(lines) + "\n" + "\n".join(notes) + "\n"
 
 
 def write_table(result: dict, out_dir: str | Path) -> tuple[Path, Path]:

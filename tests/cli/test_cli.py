@@ -122,3 +122,11 @@ def test_gen_dataset_info_and_show(tmp_path):
                             "--set", "dataset.width_px=200", "--workers", "1"])
     assert r.exit_code == 2 and "different config" in r.output, r.output
     assert (out / "resolved_config.yaml").read_text() == config        # the refused run changed nothing
+
+
+def test_gen_dataset_stereo_real_writes_the_real_pair_and_takes_no_other_flag(tmp_path):
+    r = runner.invoke(app, ["gen-dataset", "--kind", "stereo-real", "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "stereo_real.h5").is_file() and (tmp_path / "stereo_real.manifest.json").is_file()
+    r = runner.invoke(app, ["gen-dataset", "--kind", "stereo-real", "--seed", "3", "--out", str(tmp_path / "b")])
+    assert r.exit_code == 2 and "stereo-real" in r.output
