@@ -122,7 +122,7 @@ class BenchCompleter:
                        .astype(np.float32) for lab in (1, 2, 3) if (gt_sem == lab).sum() > 500}
         self.model_s: list[float] = []
 
-    def predict(self, points_xyz: np.ndarray) -> np.ndarray:
+    def predict(self, points_xyz: np.ndarray, organ: int | None = None) -> np.ndarray:
         t0 = time.perf_counter()
         self.model.predict(points_xyz)
         self.model_s.append(time.perf_counter() - t0)

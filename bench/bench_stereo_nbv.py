@@ -1,6 +1,7 @@
 """Benchmark of stereo depth per NBV view at 1280 × 720 on one core, rendering excluded: the capture's own
 matcher (`episodes.capture.make_disparity_fn`) for SGBM and the shipped tiny network, with the trustworthy-depth
-filters of `nbv.stereo_filters` off and at their defaults (left-right consistency runs the matcher twice).
+filters of `nbv.stereo_filters` off and at their defaults (left-right consistency runs the matcher twice), and
+SGBM's fast setting (3-way mode, its own left-right check only).
 Targets (issue: stereo at the NBV resolution): ≤ 1.0 s for SGBM, ≤ 8 s for the tiny network.
 Writes bench/results/stereo_nbv.json.
 
@@ -24,8 +25,9 @@ from bench_stereo import textured_pair, timed  # noqa: E402
 from results_io import machine_fields, write_result  # noqa: E402
 
 from sempnbv_cli.config.nbv import NBVConfig  # noqa: E402
+from sempnbv_cli.config.sgbm import SGBMConfig  # noqa: E402
 from sempnbv_cli.episodes.capture import episode_intrinsics, make_disparity_fn  # noqa: E402
-from sempnbv_cli.models.stereo.sgbm import SGBMConfig, search_range_px  # noqa: E402
+from sempnbv_cli.models.stereo.sgbm import search_range_px  # noqa: E402
 from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M  # noqa: E402
 
 W, H = 1280, 720
@@ -46,20 +48,26 @@ def main() -> None:
                     "sgbm_num_disparities": search_range_px(SGBMConfig(), fx, STEREO_BASELINE_M),
                     "rows": {}}
     load_before = round(os.getloadavg()[0], 2)
+    variants = {"filters off": {"stereo_filters": {"enabled": False}}, "filters default": {},
+                # SGBM's own left-right check (disp12_max_diff_px) instead of the mirrored second match
+                "3way, filters without the explicit LR check": {"sgbm": {"mode": "3way"},
+                                                                "stereo_filters": {"lr_max_diff_px": 0.0}}}
     for source in ("sgbm", "net"):
-        for filters in ("off", "default"):
-            cfg = base.model_copy(update={"depth_source": source})
-            if filters == "off":
-                cfg = NBVConfig.model_validate(cfg.model_dump() | {"stereo_filters": {"enabled": False}})
+        for name, update in variants.items():
+            if source == "net" and "sgbm" in update:
+                continue
+            cfg = NBVConfig.model_validate(base.model_dump() | {"depth_source": source} | update)
             fn = make_disparity_fn(cfg)
             row = timed(lambda fn=fn: fn(left, right), args.calls)
             row.update(target_s=TARGETS_S[source], meets_target=row["median_s"] <= TARGETS_S[source])
-            result["rows"][f"{source}, filters {filters}"] = row
-            print(source, filters, row, flush=True)
+            result["rows"][f"{source}, {name}"] = row
+            print(source, name, row, flush=True)
     result.update({
         "note": "make_disparity_fn of the nbv config at 1280 × 720 (SGBM: default SGBMConfig, range from fx·B / "
                 "0.15 m; net: data/models/stereo_tiny.pt, valid_iters); filters default: left-right check on the "
-                "mirrored pair and the flying-pixel test (multi-view consistency is in the fusion, not per view)",
+                "mirrored pair and the flying-pixel test (multi-view consistency is in the fusion, not per view); "
+                "3way: nbv.sgbm.mode 3way and nbv.stereo_filters.lr_max_diff_px 0, the fast setting (its cost in "
+                "reconstruction quality: docs/stereo.md)",
     } | machine_fields(load_before))
     write_result(args.out, result)
 

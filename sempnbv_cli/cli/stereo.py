@@ -9,6 +9,7 @@ import typer
 
 from sempnbv_cli.cli.common import ConfigOpt, SetOpt, out_console, user_errors
 from sempnbv_cli.config import load_stage_config
+from sempnbv_cli.config.sgbm import SGBMConfig
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.io.manifest import RunRecord
 from sempnbv_cli.models.stereo.predict_io import (
@@ -18,7 +19,6 @@ from sempnbv_cli.models.stereo.predict_io import (
     read_stereo_pair,
     write_prediction,
 )
-from sempnbv_cli.models.stereo.sgbm import SGBMConfig
 
 app = typer.Typer(help="Stereo matching on your own image pairs.", no_args_is_help=True)
 

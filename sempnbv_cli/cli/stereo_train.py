@@ -97,7 +97,7 @@ def _eval_stereo(
         if split not in ("train", "val", "test"):
             raise InputError(f"--split {split!r}: expected train, val or test")
         cfg = EVAL_FLAGS.load(config, set_, overrides or {})
-        from sempnbv_cli.models.stereo.sgbm import SGBMConfig
+        from sempnbv_cli.config.sgbm import SGBMConfig
 
         sgbm_cfg = load_stage_config(SGBMConfig, SGBM_SECTION, config, set_)
         checkpoints = _labelled(ckpt)

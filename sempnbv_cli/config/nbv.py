@@ -6,6 +6,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from sempnbv_cli.config.sgbm import SGBMConfig
+
 #: What the predictive planners get as P_p (planners.completers).
 CompleterMode = Literal["model", "truth", "none"]
 
@@ -147,5 +149,7 @@ class NBVConfig(_Strict):
                                 "local cluster of `workers` processes); its workers must see the run folder")
     retries: int = Field(2, ge=0, le=10, description="re-runs of a failed unit before the run reports it")
     stereo_filters: StereoFilters = StereoFilters()
+    sgbm: SGBMConfig = Field(SGBMConfig(), description="depth_source sgbm: the parameters of OpenCV's matcher "
+                             "(the sgbm section of stereo predict and eval-stereo)")
     options: PlannerOptions = PlannerOptions()
     arm: ArmConfig = ArmConfig()

@@ -8,6 +8,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from sempnbv_cli.config.nbv import ArmConfig, PlannerOptions, StereoFilters
+from sempnbv_cli.config.sgbm import SGBMConfig
 
 #: The stereo rig's baseline (sensors.stereo.STEREO_BASELINE_M; config imports nothing but errors).
 DEFAULT_BASELINE_M = 0.0381
@@ -34,6 +35,7 @@ class FuseConfig(_Strict):
     device: str = Field("cpu", description="torch device of the stereo network")
     stereo_filters: StereoFilters = Field(StereoFilters(), description="per-pixel filters of image-pair depth, as "
                                           "in the episodes (multi-view agreement is not applied to sessions)")
+    sgbm: SGBMConfig = Field(SGBMConfig(), description="stereo sgbm: the parameters of OpenCV's matcher, as nbv.sgbm")
     depth_trunc_m: float = Field(1.5, gt=0.0, le=10.0, description="depth beyond this is no measurement")
     fuse_voxel_m: float = Field(0.001, gt=0.0, le=0.01, description="voxel size of the fused cloud (fixed per "
                                 "session)")

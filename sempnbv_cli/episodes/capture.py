@@ -42,7 +42,7 @@ def make_disparity_fn(cfg: NBVConfig) -> DisparityFn | None:
 
     ckpt = stereo_checkpoint(cfg.stereo_ckpt, "nbv.stereo_ckpt") if cfg.depth_source == "net" else None
     return stereo_matcher(cfg.depth_source, episode_intrinsics(cfg).fx, STEREO_BASELINE_M, ckpt, cfg.device,
-                        cfg.stereo_filters)
+                          cfg.stereo_filters, cfg.sgbm)
 
 
 def _pose_seed(seed: int, T_world_cam: np.ndarray) -> int:

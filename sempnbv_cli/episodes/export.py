@@ -93,7 +93,8 @@ def export_episode(run: str | Path, plant_id: str, out: str | Path, planner: str
     sections = {
         "fuse": {"fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy, "baseline_m": STEREO_BASELINE_M,
                  "stereo": "sgbm" if cfg.depth_source == "gt" else cfg.depth_source,
-                 "stereo_ckpt": cfg.stereo_ckpt, "depth_trunc_m": cfg.depth_trunc_m,
+                 "stereo_ckpt": cfg.stereo_ckpt, "stereo_filters": cfg.stereo_filters.model_dump(mode="json"),
+                 "sgbm": cfg.sgbm.model_dump(mode="json"), "depth_trunc_m": cfg.depth_trunc_m,
                  "fuse_voxel_m": cfg.fuse_voxel_m, "instance": geom.instance},
         "plan_view": {"planner": info.spec.text, "views": cfg.views, "radius_m": cfg.radius_m,
                       "centre_m": [float(x) for x in geom.centre_world], "seed": seed, "plant_id": plant_id,

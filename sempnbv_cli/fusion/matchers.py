@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from sempnbv_cli.config.nbv import StereoFilters
+from sempnbv_cli.config.sgbm import SGBMConfig
 from sempnbv_cli.errors import ConfigError
 from sempnbv_cli.fusion.depth_filters import trusted_disparity
 from sempnbv_cli.models.stereo.predict_io import DEFAULT_STEREO_CKPT
@@ -19,12 +20,13 @@ DisparityFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 def stereo_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | None, device: str,
-                 filters: StereoFilters | None = None) -> DisparityFn:
-    """The stereo matcher `sgbm` (OpenCV SGBM for this fx and baseline) or `net` (the network of stereo_ckpt),
-    followed by the per-pixel `filters` (fusion.depth_filters) when given and enabled."""
+                   filters: StereoFilters | None = None, sgbm: SGBMConfig | None = None) -> DisparityFn:
+    """The stereo matcher `sgbm` (OpenCV SGBM of `sgbm`, default SGBMConfig(), for this fx and baseline) or `net`
+    (the network of stereo_ckpt), followed by the per-pixel `filters` (fusion.depth_filters) when given and
+    enabled."""
     enabled = filters is not None and filters.enabled
     matcher = _raw_matcher(kind, fx_px, baseline_m, stereo_ckpt, device,
-                           filters.net_max_spread_px if enabled else 0.0)
+                           filters.net_max_spread_px if enabled else 0.0, sgbm or SGBMConfig())
     if not enabled:
         return matcher
 
@@ -35,12 +37,10 @@ def stereo_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str 
 
 
 def _raw_matcher(kind: str, fx_px: float, baseline_m: float, stereo_ckpt: str | None, device: str,
-                 net_max_spread_px: float) -> DisparityFn:
+                 net_max_spread_px: float, sgbm_cfg: SGBMConfig) -> DisparityFn:
     """The matcher alone; the network drops its ambiguous pixels itself when `net_max_spread_px` > 0."""
     if kind == "sgbm":
-        from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
-
-        sgbm_cfg = SGBMConfig()
+        from sempnbv_cli.models.stereo.sgbm import sgbm_disparity
 
         def sgbm(left: np.ndarray, right: np.ndarray) -> np.ndarray:
             return sgbm_disparity(left, right, sgbm_cfg, fx_px=fx_px, baseline_m=baseline_m)

@@ -2,10 +2,12 @@
 
 - `model`: the completion checkpoint (`models.completion.Completer`);
 - `truth`: dense samples of the target's true surface, so that a planner is scored as if completion were
-  perfect. For an organ's cloud (SemP-NBV) it is that organ's true surface: the organs that the input's
-  nearest true samples carry (each at least `ORGAN_SHARE` of the input) are returned;
+  perfect. For an organ's cloud (SemP-NBV's segments) it is that organ's true surface;
 - `none`: the observed input itself, so that nothing is predicted new.
-All three have the `predict(points_xyz (N,3) m world) → (P,3) float32 m world` method the planners call.
+All three have the `predict(points_xyz (N,3) m world, organ=None) → (P,3) float32 m world` method the planners
+call; `organ` (1 stem, 2 leaf, 3 flower) says that the input is one organ's cloud. It is explicit because no
+share of the input can tell: a whole plant's input may hold under 1 % stem points (or none yet) while an
+organ's own segment holds up to 10 % of points nearest another organ at the junctions.
 """
 
 from __future__ import annotations
@@ -14,37 +16,35 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.planners import COMPLETER_MODES
 
 #: Points a stand-in returns, as the shipped model's output.
 OUTPUT_POINTS = 16384
-#: An organ is in the input when at least this share of its points lies nearest to that organ's true surface.
-ORGAN_SHARE = 0.05
 
 
 class TruthCompleter:
-    """P_p = an even, fixed subsample of the target's true surface samples (the organs of the input)."""
+    """P_p = an even, fixed subsample of the target's true surface samples (of one organ's, for an organ cloud)."""
 
     name = "truth"
 
     def __init__(self, surface: LabeledPoints, n_points: int = OUTPUT_POINTS, seed: int = 0) -> None:
         xyz = np.asarray(surface.xyz, np.float64)
+        semantic = np.asarray(surface.semantic)
         keep = np.sort(np.random.default_rng(seed).permutation(len(xyz))[:n_points])
         self.surface_xyz = xyz[keep].astype(np.float32)
-        self.surface_semantic = np.asarray(surface.semantic)[keep]
-        self._tree = cKDTree(xyz)
-        self._all_semantic = np.asarray(surface.semantic)
+        #: per organ id: its own subsample, so that a small organ keeps up to n_points samples too
+        self.organ_xyz = {}
+        for label in np.unique(semantic):
+            own = np.flatnonzero(semantic == label)
+            pick = np.sort(np.random.default_rng(seed).permutation(len(own))[:n_points])
+            self.organ_xyz[int(label)] = xyz[own[pick]].astype(np.float32)
 
-    def predict(self, points_xyz: np.ndarray) -> np.ndarray:
-        xyz = np.asarray(points_xyz, np.float64).reshape(-1, 3)
-        if len(xyz) == 0:
+    def predict(self, points_xyz: np.ndarray, organ: int | None = None) -> np.ndarray:
+        if organ is None:
             return self.surface_xyz.copy()
-        near = self._all_semantic[self._tree.query(xyz)[1]]
-        labels = [lab for lab in np.unique(near) if np.mean(near == lab) >= ORGAN_SHARE]
-        return self.surface_xyz[np.isin(self.surface_semantic, labels)].copy()
+        return self.organ_xyz.get(int(organ), np.zeros((0, 3), np.float32)).copy()
 
 
 class ObservedCompleter:
@@ -52,7 +52,7 @@ class ObservedCompleter:
 
     name = "none"
 
-    def predict(self, points_xyz: np.ndarray) -> np.ndarray:
+    def predict(self, points_xyz: np.ndarray, organ: int | None = None) -> np.ndarray:
         return np.asarray(points_xyz, np.float32).reshape(-1, 3).copy()
 
 

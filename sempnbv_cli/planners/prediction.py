@@ -76,9 +76,11 @@ def completion_input(points_xyz: np.ndarray) -> np.ndarray:
     return xyz
 
 
-def predict_complete(completer: Any, input_xyz: np.ndarray) -> np.ndarray:
-    """P_p = completer.predict(P_i) as (K,3) float64 m (world frame)."""
-    return np.asarray(completer.predict(np.asarray(input_xyz, dtype=np.float64)), dtype=np.float64).reshape(-1, 3)
+def predict_complete(completer: Any, input_xyz: np.ndarray, organ: int | None = None) -> np.ndarray:
+    """P_p = completer.predict(P_i, organ) as (K,3) float64 m (world frame); `organ` (1 stem, 2 leaf, 3 flower)
+    when P_i is one organ's cloud, None for the whole plant."""
+    pred = completer.predict(np.asarray(input_xyz, dtype=np.float64), organ=organ)
+    return np.asarray(pred, dtype=np.float64).reshape(-1, 3)
 
 
 def new_point_mask(pred_xyz: np.ndarray, input_xyz: np.ndarray, margin_m: float) -> np.ndarray:

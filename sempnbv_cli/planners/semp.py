@@ -84,7 +84,8 @@ class SempNBVPlanner:
         segments: list[SegmentPlan] = []
         timings = dict.fromkeys(TIMING_KEYS[:3], 0.0)
         for organ, xyz in clouds.items():
-            seg = plan_segment(organ, xyz, ctx.completer, self.options, ctx.radius_m, self.search)
+            seg = plan_segment(organ, xyz, ctx.completer, self.options, ctx.radius_m, self.search,
+                               organ=ORGANS[organ])
             if seg is None:
                 continue
             segments.append(seg)

@@ -57,14 +57,15 @@ class SegmentPlan:
 
 
 def plan_segment(name: str, observed_xyz: np.ndarray, completer: Any, options: PlannerOptions, radius_m: float,
-                 search: str, const_radius_m: float | None = None) -> SegmentPlan | None:
-    """Run completion → P_n → candidates → scoring on one observed cloud (N,3) m. `search` is 'faithful',
-    'log-grid' or 'const' (with const_radius_m). None when the completion input is empty."""
+                 search: str, const_radius_m: float | None = None, organ: int | None = None) -> SegmentPlan | None:
+    """Run completion → P_n → candidates → scoring on one observed cloud (N,3) m (`organ`: its organ id when it
+    is one organ's segment). `search` is 'faithful', 'log-grid' or 'const' (with const_radius_m). None when the
+    completion input is empty."""
     t0 = time.perf_counter()
     inp = completion_input(observed_xyz)
     if len(inp) == 0:
         return None
-    pred = predict_complete(completer, inp)
+    pred = predict_complete(completer, inp, organ)
     t1 = time.perf_counter()
     pn = predicted_new_points(pred, inp, options.pn_margin_m, options.pn_voxel_m)
     n_new, fallback = len(pn), None

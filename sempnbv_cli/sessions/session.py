@@ -375,7 +375,7 @@ class Session:
         if key not in self._matchers:
             ckpt = stereo_checkpoint(self.cfg.stereo_ckpt, "fuse.stereo_ckpt") if self.cfg.stereo == "net" else None
             self._matchers[key] = stereo_matcher(self.cfg.stereo, fx, self.cfg.baseline_m, ckpt, self.cfg.device,
-                                               self.cfg.stereo_filters)
+                                                 self.cfg.stereo_filters, self.cfg.sgbm)
         return sensed_depth(self._matchers[key](cap["left"], cap["right"]), fx, self.cfg.baseline_m, trunc)
 
 

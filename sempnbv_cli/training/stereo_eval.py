@@ -66,8 +66,9 @@ def evaluate_stereo(data: str | Path, checkpoints: dict[str, str | Path] | None 
     Returns the JSON-ready result: {"split", "data", "pairs", "aggregation", "rows": {label: {"all", "plant":
     mean metrics, "s_per_pair", "kind", "checkpoint"?}}, "paper": PAPER_TABLE_II as dicts, "per_pair"}.
     `max_pairs`: the first k pairs. progress(event, **info): start(total), pair()."""
+    from sempnbv_cli.config.sgbm import SGBMConfig
     from sempnbv_cli.models.stereo.inference import load_stereo_predictor
-    from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
+    from sempnbv_cli.models.stereo.sgbm import sgbm_disparity
     from sempnbv_cli.training.common import resolve_device
     from sempnbv_cli.workers import torch_threads
 

@@ -2,10 +2,11 @@ import cv2
 import numpy as np
 import pytest
 
+from sempnbv_cli.config.sgbm import SGBMConfig
 from sempnbv_cli.datasets.stereo import stereo_sample
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.eval.stereo import stereo_metrics
-from sempnbv_cli.models.stereo.sgbm import SGBMConfig, search_range_px, sgbm_disparity
+from sempnbv_cli.models.stereo.sgbm import search_range_px, sgbm_disparity
 from sempnbv_cli.plants.library import PlantCache
 from sempnbv_cli.render.raycast import RaycastRenderer
 from sempnbv_cli.scenes.build import build_scene

@@ -22,6 +22,6 @@ class FakeCompleter:
         self.pred_xyz = pred_xyz
         self.inputs: list[np.ndarray] = []
 
-    def predict(self, points_xyz: np.ndarray) -> np.ndarray:
+    def predict(self, points_xyz: np.ndarray, organ: int | None = None) -> np.ndarray:
         self.inputs.append(np.asarray(points_xyz))
         return self.pred_xyz.astype(np.float32)

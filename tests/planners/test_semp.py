@@ -35,8 +35,11 @@ class OrganCompleter:
 
     def __init__(self):
         self.calls: list[str] = []
+        #: the organ ids the planner said its inputs are
+        self.organ_ids: list[int | None] = []
 
-    def predict(self, pts):
+    def predict(self, pts, organ=None):
+        self.organ_ids.append(organ)
         pts = np.asarray(pts, dtype=np.float64)
         organ = "stem" if np.linalg.norm(pts.mean(0) - STEM_OBS.mean(0)) < 0.05 else "leaf"
         self.calls.append(organ)
@@ -94,6 +97,7 @@ def test_forced_organ_and_fallback():
     res = SempNBVPlanner("leaf", opts).plan(ctx)
     assert res.info["organ"] == "leaf" and res.info["forced_used"]
     assert ctx.completer.calls == ["leaf"]                             # only the forced organ is planned
+    assert ctx.completer.organ_ids == [2]                              # and said to be the leaf's cloud
     ctx = _ctx(opts)
     res = SempNBVPlanner("flower", opts).plan(ctx)                    # no flower: SemP-NBV
     assert res.info["organ"] == "stem" and not res.info["forced_used"]

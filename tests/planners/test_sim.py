@@ -108,19 +108,22 @@ def test_voxel_labels_are_the_majority_of_their_points_ties_to_the_smaller_id():
     assert occupied.tolist() == [3, 7, 9] and labels.tolist() == [1, 2, 1]
 
 
-def test_truth_completer_hands_over_the_true_surface_and_only_the_input_organs():
+def test_truth_completer_hands_over_the_true_surface_and_for_an_organ_only_that_organ():
     rng = np.random.default_rng(2)
     xyz = rng.uniform(0, 0.1, (50000, 3))
     sem = np.where(xyz[:, 0] < 0.02, 1, 2).astype(np.uint8)
     surface = LabeledPoints(xyz, sem, np.ones(len(xyz), np.uint16))
     truth = TruthCompleter(surface)
-    whole = truth.predict(xyz[::50])
-    assert len(whole) == 16384
-    # every returned point is one of the true surface samples, nothing else
     rows = {tuple(p) for p in xyz.astype(np.float32).tolist()}
-    assert all(tuple(p) in rows for p in whole.tolist())
-    stem_only = truth.predict(xyz[sem == 1][:200])
-    assert len(stem_only) and np.all(stem_only[:, 0] < 0.02)
+    # a whole plant's input gets the whole surface, stems included, even when it holds no stem point yet
+    whole = truth.predict(xyz[sem == 2][::50])
+    assert len(whole) == 16384 and all(tuple(p) in rows for p in whole.tolist())
+    assert 0.15 < np.mean(whole[:, 0] < 0.02) < 0.25
+    # an organ's segment gets that organ's surface and nothing else, whatever its points are near
+    stem_only = truth.predict(xyz[::50], organ=1)
+    assert len(stem_only) == min(16384, int((sem == 1).sum())) and np.all(stem_only[:, 0] < 0.02)
+    assert all(tuple(p) in rows for p in stem_only.tolist())
+    assert len(truth.predict(xyz[:10], organ=3)) == 0
     assert isinstance(make_completer("truth", None, "cpu", 1, surface), TruthCompleter)
     obs = ObservedCompleter().predict(xyz[:10])
     np.testing.assert_array_equal(obs, xyz[:10].astype(np.float32))

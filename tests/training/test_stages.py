@@ -14,10 +14,10 @@ from typer.testing import CliRunner
 
 from sempnbv_cli.cli.app import app
 from sempnbv_cli.config import CompletionTrainConfig
+from sempnbv_cli.config.sgbm import SGBMConfig
 from sempnbv_cli.config.stereo import StereoTrainConfig
 from sempnbv_cli.models.completion import COMPLETION_CONFIGS
 from sempnbv_cli.models.completion import checkpoint as completion_ckpt
-from sempnbv_cli.models.stereo.sgbm import SGBMConfig
 from sempnbv_cli.models.weights import plain
 from sempnbv_cli.training.completion import build_model
 from sempnbv_cli.training.evaluate import run_eval_completion

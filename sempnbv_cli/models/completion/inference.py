@@ -103,8 +103,9 @@ class Completer:
         local = (xyz - centre).astype(np.float32)
         return pcn_upsample(local, N_INPUT, np.random.default_rng(self.seed)), centre
 
-    def predict(self, points_xyz: np.ndarray) -> np.ndarray:
-        """Complete one cloud: (N,3) m, world frame → (P,3) float32 m, world frame."""
+    def predict(self, points_xyz: np.ndarray, organ: int | None = None) -> np.ndarray:
+        """Complete one cloud: (N,3) m, world frame → (P,3) float32 m, world frame. `organ` (the planners'
+        completer interface) is not needed: the model was trained on whole plants and organs alike."""
         return self.predict_batch([points_xyz])[0]
 
     def predict_batch(self, clouds: Sequence[np.ndarray], batch_size: int | None = None) -> list[np.ndarray]:

@@ -11,11 +11,12 @@ import cv2
 import numpy as np
 
 import sempnbv_cli
+from sempnbv_cli.config.sgbm import SGBMConfig
 from sempnbv_cli.errors import InputError
 from sempnbv_cli.geometry.backproject import backproject_depth
 from sempnbv_cli.io.images import read_array, write_image_png, write_npy
 from sempnbv_cli.io.ply import write_points_ply
-from sempnbv_cli.models.stereo.sgbm import SGBMConfig, sgbm_disparity
+from sempnbv_cli.models.stereo.sgbm import sgbm_disparity
 from sempnbv_cli.sensors.stereo import depth_from_disparity
 
 Method = Literal["sgbm", "net"]
