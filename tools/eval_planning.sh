@@ -43,7 +43,7 @@ for ply in "$R"/foreign_plants/*.ply; do FOREIGN+=(--plants "$ply"); done
   --planner "$FOREIGN_PLANNERS" --out "$R/foreign"
 
 log "comparisons → $RESULTS"
-rm -rf "$RESULTS"
+rm -rf "$RESULTS/test" "$RESULTS/foreign"   # only what this script writes (gain_audit/ is make gain-audit's)
 "$SEMPNBV" compare "$R/test" --out "$RESULTS/test"
 "$SEMPNBV" compare "$R/foreign" --out "$RESULTS/foreign"
 log "done: $RESULTS/test/report.md, $RESULTS/foreign/report.md"
