@@ -28,17 +28,17 @@ from sempnbv_cli.plants.library import SPECIES
 from sempnbv_cli.reports.budgets import budget_sections
 from sempnbv_cli.reports.nbv_tables import (
     EVEN_8,
+    RunData,
     RunTables,
-    _band,
-    _ci,
-    _coverage_axes,
-    _Data,
-    _even_n,
-    _figure,
-    _fmt,
-    _pct,
-    _save,
-    _table,
+    coverage_axes,
+    even_count,
+    fmt_ci,
+    fmt_number,
+    fmt_pct,
+    md_table,
+    new_figure,
+    plot_band,
+    save_figure,
 )
 
 ORGANS = ("stem", "leaf", "flower")
@@ -119,25 +119,25 @@ def _is_organ(label: str) -> bool:
 
 # --- sections ---------------------------------------------------------------------------------------------------
 
-def _summary(d: _Data) -> str:
+def _summary(d: RunData) -> str:
     header = ["planner", "episodes", "views"]
     for s in d.suffixes:
         header += [f"coverage {s} (%)", f"visible-GT coverage {s} (%)", f"observed {s}"]
     header += ["plan s / view (median)", "system s (modelled)"]
     rows = []
     for p in d.planners:
-        row = [p, str(len(d.final[p])), _fmt(float(np.nanmean(d.values(p, "views"))), 0)]
+        row = [p, str(len(d.final[p])), fmt_number(float(np.nanmean(d.values(p, "views"))), 0)]
         for s in d.suffixes:
-            row += [_ci(d.values(p, f"coverage_{s}"), 100.0), _ci(d.values(p, f"coverage_visible_{s}"), 100.0),
-                    _ci(d.values(p, f"observed_{s}"), 1.0, 0)]
-        row += [_fmt(float(np.nanmedian(d.values(p, "plan_s_median"))), 2), _ci(d.values(p, "system_s"))]
+            row += [fmt_ci(d.values(p, f"coverage_{s}"), 100.0), fmt_ci(d.values(p, f"coverage_visible_{s}"), 100.0),
+                    fmt_ci(d.values(p, f"observed_{s}"), 1.0, 0)]
+        row += [fmt_number(float(np.nanmedian(d.values(p, "plan_s_median"))), 2), fmt_ci(d.values(p, "system_s"))]
         rows.append(row)
     return ("## Planners\n\nFinal values per episode (plant × seed), mean ± 95 % CI half-width. Coverage is of "
             "the ground-truth surface voxels of the target; observed = occupied voxels of the fused cloud on the "
-            "world-anchored grid (the paper's \"observed points\").\n\n" + _table(header, rows))
+            "world-anchored grid (the paper's \"observed points\").\n\n" + md_table(header, rows))
 
 
-def _table3(d: _Data) -> str | None:
+def _table3(d: RunData) -> str | None:
     nbv = [p for p in ("whole", "semp") if p in d.final]
     if EVEN_8 not in d.final or not nbv:
         return None
@@ -152,36 +152,36 @@ def _table3(d: _Data) -> str | None:
     rows, means = [], {p: [] for p in nbv}
     for sp in species:
         pairs = [k for k, e in d.final[EVEN_8].items() if e["species"] == sp]
-        row = [_abbr(sp), _name(sp), _fmt(float(np.nanmean(d.values(EVEN_8, f"observed_{s}", pairs))))]
+        row = [_abbr(sp), _name(sp), fmt_number(float(np.nanmean(d.values(EVEN_8, f"observed_{s}", pairs))))]
         for p in nbv:
             common = [k for k in pairs if k in d.final[p]]
             imp = improvement_pct(d.values(p, f"observed_{s}", common), d.values(EVEN_8, f"observed_{s}", common))
             m = float(np.nanmean(imp)) if len(imp) else math.nan
             means[p].append(m)
-            row += [_fmt(float(np.nanmean(d.values(p, f"observed_{s}", common))) if common else math.nan),
-                    _pct(m)]
-        row += [_fmt(100 * float(np.nanmean(d.values(EVEN_8, f"coverage_{s}", pairs))), 1) + " %"]
-        row += [_fmt(100 * float(np.nanmean(d.values(p, f"coverage_{s}", pairs))), 1) + " %" for p in nbv]
+            row += [fmt_number(float(np.nanmean(d.values(p, f"observed_{s}", common))) if common else math.nan),
+                    fmt_pct(m)]
+        row += [fmt_number(100 * float(np.nanmean(d.values(EVEN_8, f"coverage_{s}", pairs))), 1) + " %"]
+        row += [fmt_number(100 * float(np.nanmean(d.values(p, f"coverage_{s}", pairs))), 1) + " %" for p in nbv]
         paper = PAPER_TABLE3.get(sp)
-        row += [_fmt(paper[0]), _fmt(paper[1]), _pct(paper[2])] if paper else ["–", "–", "–"]
+        row += [fmt_number(paper[0]), fmt_number(paper[1]), fmt_pct(paper[2])] if paper else ["–", "–", "–"]
         rows.append(row)
     mean_row = ["", "**mean (unweighted)**", ""]
     for p in nbv:
-        mean_row += ["", _pct(float(np.nanmean(means[p])) if means[p] else math.nan)]
-    mean_row += [""] * (1 + len(nbv)) + ["", "", _pct(PAPER_TABLE3_MEAN_PCT)]
+        mean_row += ["", fmt_pct(float(np.nanmean(means[p])) if means[p] else math.nan)]
+    mean_row += [""] * (1 + len(nbv)) + ["", "", fmt_pct(PAPER_TABLE3_MEAN_PCT)]
     rows.append(mean_row)
     return (f"## Table III analogue: observed points at {s}, 8 images\n\nMean over seeds per species; the "
             "improvement is the mean of the paired per-(plant, seed) improvements over even-space-8 (`even:11`). "
-            "Paper columns: its Table III (UE5 scenes, its own voxel counting).\n\n" + _table(header, rows))
+            "Paper columns: its Table III (UE5 scenes, its own voxel counting).\n\n" + md_table(header, rows))
 
 
-def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
-    evens = sorted((n, p) for p in d.planners if (n := _even_n(p)) is not None)
+def _fig6(d: RunData, out: Path, figures: list[Path]) -> str | None:
+    evens = sorted((n, p) for p in d.planners if (n := even_count(p)) is not None)
     if not evens:
         return None
     # the equivalent-views table covers every ground-truth-depth planner; the figure draws the main ones only
     # (Fig. 7 and 8 have the Pred-NBV radii and the organ-forced variants, the stereo section the @depth runs)
-    nbv = [p for p in d.planners if _even_n(p) is None and not p.startswith("oracle") and "@" not in p]
+    nbv = [p for p in d.planners if even_count(p) is None and not p.startswith("oracle") and "@" not in p]
     drawn = [p for p in nbv if not p.startswith("pred") and not _is_organ(p)]
     # even-space steps that give the same number of images (e.g. 27 … 38 → 3) are pooled per image count
     by_views: dict[int, list[str]] = {}
@@ -190,7 +190,7 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
     xs = sorted(by_views)
     relative = EVEN_8 in d.final
     suffixes = d.suffixes[:2]
-    fig, axes = _figure(len(suffixes), 2, (11, 4.0 * len(suffixes)))
+    fig, axes = new_figure(len(suffixes), 2, (11, 4.0 * len(suffixes)))
     lines = []
     for i, s in enumerate(suffixes):
         key = f"observed_{s}" if relative else f"coverage_{s}"
@@ -203,7 +203,7 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
 
         ax = axes[i][0]
         groups = [np.concatenate([metric(p)[0] for p in by_views[k]]) for k in xs]
-        _band(ax, xs, groups, "even-space", color="tab:blue")
+        plot_band(ax, xs, groups, "even-space", color="tab:blue")
         means = np.array([np.nanmean(g) if len(g) else math.nan for g in groups])
         for p in nbv:
             vals, _ = metric(p)
@@ -216,7 +216,7 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
             ok = np.isfinite(means)
             eq = equivalent_views(np.array(xs, float)[ok], means[ok], m) if ok.sum() >= 2 else math.nan
             paper = PAPER_EQUIVALENT_VIEWS.get(s) if p == "whole" else None
-            lines.append(f"| {s} | {p} | {_fmt(m, 1)} | {_fmt(eq, 1)} | {paper if paper else '–'} |")
+            lines.append(f"| {s} | {p} | {fmt_number(m, 1)} | {fmt_number(eq, 1)} | {paper if paper else '–'} |")
         ax.set_xlabel("images per plant (even-space)")
         ax.set_ylabel(f"observed points {s}, % of even-space-8" if relative else f"GT coverage {s} (%)")
         ax.set_title(f"{s} voxels")
@@ -227,7 +227,7 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
             ks, vals = d.curve(p, f"efficiency_{s}")
             sel = ks >= 1
             if sel.any():
-                _band(ax, ks[sel] + 1, [vals[j] for j in np.flatnonzero(sel)], p)
+                plot_band(ax, ks[sel] + 1, [vals[j] for j in np.flatnonzero(sel)], p)
         ax.set_xlabel("image (iteration)")
         ax.set_ylabel(f"efficiency {s}: new voxels / plant pixels")
         ax.grid(alpha=0.3)
@@ -236,7 +236,7 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
         else:
             ax.text(0.5, 0.5, "no even:11 or NBV planner with ground-truth depth in these runs", ha="center",
                     va="center", transform=ax.transAxes, fontsize=8)
-    figures.append(_save(fig, out / "fig6_even_space.png"))
+    figures.append(save_figure(fig, out / "fig6_even_space.png"))
     what = "observed points relative to even-space-8 (paired per plant and seed)" if relative else "GT coverage"
     span = f"{min(xs):.0f}" if min(xs) == max(xs) else f"{min(xs):.0f}–{max(xs):.0f}"
     pooled = "; ".join(f"{k} images: {', '.join(by_views[k])}" for k in xs if len(by_views[k]) > 1)
@@ -253,32 +253,32 @@ def _fig6(d: _Data, out: Path, figures: list[Path]) -> str | None:
     return text
 
 
-def _curves_figure(d: _Data, planners: list[str], out: Path, name: str, title: str) -> Path:
+def _curves_figure(d: RunData, planners: list[str], out: Path, name: str, title: str) -> Path:
     suffixes = d.suffixes[:2]
-    fig, axes = _figure(1, len(suffixes), (5.5 * len(suffixes), 4.0))
+    fig, axes = new_figure(1, len(suffixes), (5.5 * len(suffixes), 4.0))
     for j, s in enumerate(suffixes):
         ax = axes[0][j]
         for p in planners:
             ks, vals = d.curve(p, f"coverage_{s}")
             if len(ks):
-                _band(ax, ks + 1, [100.0 * np.asarray(v, float) for v in vals], p)
+                plot_band(ax, ks + 1, [100.0 * np.asarray(v, float) for v in vals], p)
         ax.set_xlabel("images")
         ax.set_ylabel(f"GT coverage {s} (%)")
         ax.set_title(f"{title}, {s} voxels")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    return _save(fig, out / name)
+    return save_figure(fig, out / name)
 
 
-def _final_table(d: _Data, planners: list[str]) -> str:
+def _final_table(d: RunData, planners: list[str]) -> str:
     header = ["planner", "episodes"] + [f"coverage {s} (%)" for s in d.suffixes] + \
              [f"observed {s}" for s in d.suffixes]
-    rows = [[p, str(len(d.final[p]))] + [_ci(d.values(p, f"coverage_{s}"), 100.0) for s in d.suffixes]
-            + [_ci(d.values(p, f"observed_{s}"), 1.0, 0) for s in d.suffixes] for p in planners]
-    return _table(header, rows)
+    rows = [[p, str(len(d.final[p]))] + [fmt_ci(d.values(p, f"coverage_{s}"), 100.0) for s in d.suffixes]
+            + [fmt_ci(d.values(p, f"observed_{s}"), 1.0, 0) for s in d.suffixes] for p in planners]
+    return md_table(header, rows)
 
 
-def _fig7(d: _Data, out: Path, figures: list[Path]) -> str | None:
+def _fig7(d: RunData, out: Path, figures: list[Path]) -> str | None:
     preds = [p for p in d.planners if p.startswith("pred")]
     if not preds:
         return None
@@ -290,7 +290,7 @@ def _fig7(d: _Data, out: Path, figures: list[Path]) -> str | None:
             "negligibly better than even-space).\n\n" + _final_table(d, planners))
 
 
-def _fig8(d: _Data, out: Path, figures: list[Path]) -> str | None:
+def _fig8(d: RunData, out: Path, figures: list[Path]) -> str | None:
     organs = [p for p in d.planners if _is_organ(p)]
     if not organs:
         return None
@@ -312,7 +312,7 @@ def _fig8(d: _Data, out: Path, figures: list[Path]) -> str | None:
         vals = episode_values(p, sp)
         return float(np.nanmean(vals)) if len(vals) else math.nan
 
-    fig, axes = _figure(1, 1, (max(6.0, 0.9 * len(species) + 3), 4.0))
+    fig, axes = new_figure(1, 1, (max(6.0, 0.9 * len(species) + 3), 4.0))
     ax = axes[0][0]
     width = 0.8 / max(1, len(organs))
     x = np.arange(len(species) + 1)
@@ -329,19 +329,19 @@ def _fig8(d: _Data, out: Path, figures: list[Path]) -> str | None:
     ax.set_xlabel("species (error bars: 95 % CI over plants × seeds, where there are two or more)")
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=7)
-    figures.append(_save(fig, out / "fig8_organs.png"))
+    figures.append(save_figure(fig, out / "fig8_organs.png"))
     header = ["planner"] + [_abbr(sp) for sp in species] + ["mean"]
     rows = []
     for p in planners:
         vals = [per_species(p, sp) for sp in species]
-        rows.append([p] + [_fmt(v, 2) for v in vals] + [_fmt(float(np.nanmean(vals)), 2)])
+        rows.append([p] + [fmt_number(v, 2) for v in vals] + [fmt_number(float(np.nanmean(vals)), 2)])
     unit = "improvement in observed points over even-space-8 (%)" if base else f"GT coverage {s} (%)"
     return ("## Fig. 8 analogue: organ-forced NBV\n\n![Fig. 8](fig8_organs.png)\n\nPer species, " + unit +
             "; dashed lines: WholeNBV and SemP-NBV means (the paper: SemP-NBV +3.5 % over WholeNBV, FlowerNBV "
-            "worse for 3 of 4 flowering plants).\n\n" + _table(header, rows))
+            "worse for 3 of 4 flowering plants).\n\n" + md_table(header, rows))
 
 
-def _stereo_depth(d: _Data) -> str | None:
+def _stereo_depth(d: RunData) -> str | None:
     """Per planner with stereo-depth episodes (label `name@sgbm` / `name@net`): final coverage with GT depth
     and with stereo depth on the episodes both have, and the change."""
     pairs = [(p.split("@", 1)[0], p) for p in d.planners if "@" in p]
@@ -357,28 +357,28 @@ def _stereo_depth(d: _Data) -> str | None:
         row = [g, st.split("@", 1)[1], str(len(common))]
         for s in d.suffixes:
             a, b = d.values(g, f"coverage_{s}", common), d.values(st, f"coverage_{s}", common)
-            row += [_ci(a, 100.0), _ci(b, 100.0), _ci(b - a, 100.0)]
+            row += [fmt_ci(a, 100.0), fmt_ci(b, 100.0), fmt_ci(b - a, 100.0)]
         rows.append(row)
     return ("## Ground-truth vs stereo depth\n\nThe same episodes (plant × seed) with the renderer's depth and with "
             "depth from stereo disparity of the rendered RGB pair (`@sgbm`: OpenCV SGBM; `@net`: the learned "
             "stereo model); segmentation is the renderer's in both. Change = stereo − GT in percentage points, "
             "mean ± 95 % CI over the common episodes. Stereo errors put points off the surface, so coverage of "
-            "the ground-truth voxels drops even where as many points are fused.\n\n" + _table(header, rows))
+            "the ground-truth voxels drops even where as many points are fused.\n\n" + md_table(header, rows))
 
 
-def _oracle(d: _Data, out: Path, figures: list[Path]) -> str | None:
+def _oracle(d: RunData, out: Path, figures: list[Path]) -> str | None:
     oracles = [p for p in d.planners if p.startswith("oracle")]
     if not oracles and not d.t.bounds:
         return None
     suffixes = d.suffixes[:2]
-    fig, axes = _figure(1, len(suffixes), (5.5 * len(suffixes), 4.0))
+    fig, axes = new_figure(1, len(suffixes), (5.5 * len(suffixes), 4.0))
     rows = []
     for j, s in enumerate(suffixes):
         ax = axes[0][j]
         for p in d.planners:
             ks, vals = d.curve(p, f"coverage_{s}")
             if len(ks):
-                _band(ax, ks + 1, [100.0 * np.asarray(v, float) for v in vals], p,
+                plot_band(ax, ks + 1, [100.0 * np.asarray(v, float) for v in vals], p,
                       lw=2.0 if p in oracles else 1.0)
         for name, style in (("greedy", ":"), ("bound", "--"), ("online_bound", "-.")):
             col = f"{name}_coverage_{s}"
@@ -394,12 +394,12 @@ def _oracle(d: _Data, out: Path, figures: list[Path]) -> str | None:
                 for k in ks:
                     if k in (3, 8, 20):
                         rows.append((s, name, k, 100.0 * float(np.mean(per[k]))))
-        _coverage_axes(ax, "images", s, f"oracle and bounds, {s} voxels")
-    figures.append(_save(fig, out / "oracle_bounds.png"))
+        coverage_axes(ax, "images", s, f"oracle and bounds, {s} voxels")
+    figures.append(save_figure(fig, out / "oracle_bounds.png"))
     table = ""
     if rows:
-        table = "\n\n" + _table(["voxel", "curve", "images", "coverage (%)"],
-                                [[s, n, str(k), _fmt(v, 2)] for s, n, k, v in rows])
+        table = "\n\n" + md_table(["voxel", "curve", "images", "coverage (%)"],
+                                [[s, n, str(k), fmt_number(v, 2)] for s, n, k, v in rows])
     return ("## Oracle and the greedy bound\n\n![oracle](oracle_bounds.png)\n\nThe greedy ground-truth oracle over "
             "the reachable 5 × 16 grid (top-down first) is an achievable curve; OPT_k is at most greedy/(1 − 1/e) "
             "(residual form with the forced first view) and at most the data-dependent online bound "
@@ -411,7 +411,7 @@ PLAN_PARTS = (("completion_s", "completion (AdaPoinTr)"), ("candidates_s", "view
               ("hpr_s", "HPR + radius search"), ("other_s", "other (ranking, IK checks)"))
 
 
-def _planning_time(d: _Data, out: Path, figures: list[Path]) -> str | None:
+def _planning_time(d: RunData, out: Path, figures: list[Path]) -> str | None:
     """Per planner that plans: mean and median per planned view of each planning component, and a stacked bar
     figure of the means. Views after the first (the top-down view is not planned)."""
     per: dict[str, dict[str, list[float]]] = {}
@@ -425,7 +425,7 @@ def _planning_time(d: _Data, out: Path, figures: list[Path]) -> str | None:
     planners = [p for p in d.planners if p in per and float(np.nanmedian(per[p]["plan_s"])) > 0.01]
     if not planners:
         return None
-    fig, axes = _figure(1, 1, (7.5, 0.45 * len(planners) + 1.6))
+    fig, axes = new_figure(1, 1, (7.5, 0.45 * len(planners) + 1.6))
     ax = axes[0][0]
     y = np.arange(len(planners))
     left = np.zeros(len(planners))
@@ -443,19 +443,19 @@ def _planning_time(d: _Data, out: Path, figures: list[Path]) -> str | None:
     ax.set_xlabel("planning time per view, mean (s)")
     ax.grid(alpha=0.3, axis="x")
     ax.legend(fontsize=7, loc="lower right")
-    figures.append(_save(fig, out / "planning_time.png"))
+    figures.append(save_figure(fig, out / "planning_time.png"))
     header = ["planner", "planned views", "plan s (median)", "plan s (mean ± 95 % CI)"] + \
              [f"{label} s (mean)" for _, label in PLAN_PARTS]
     rows = []
     for p in planners:
         vals = per[p]
-        rows.append([p, str(len(vals["plan_s"])), _fmt(float(np.nanmedian(vals["plan_s"])), 2),
-                     _ci(vals["plan_s"], 1.0, 2)] + [_fmt(float(np.nanmean(vals[k])), 3)
+        rows.append([p, str(len(vals["plan_s"])), fmt_number(float(np.nanmedian(vals["plan_s"])), 2),
+                     fmt_ci(vals["plan_s"], 1.0, 2)] + [fmt_number(float(np.nanmean(vals[k])), 3)
                                                      if np.isfinite(vals[k]).any() else "–" for k, _ in PLAN_PARTS])
     return ("## Planning time per view (measured)\n\n![planning time](planning_time.png)\n\nWall-clock seconds per "
             "planned view (views 2 …, one CPU thread per episode), split into the planner's stages. The paper: "
             "WholeNBV takes 0.5–4 s from the AdaPoinTr prediction to the sorted view candidates (§V.C), on its "
-            "GPU workstation.\n\n" + _table(header, rows))
+            "GPU workstation.\n\n" + md_table(header, rows))
 
 
 #: How the system-time section names the paper's planners of PAPER_SYSTEM_S.
@@ -463,24 +463,24 @@ _PAPER_SYSTEM_NAMES = {"even:11": "even-space 8", "whole": "WholeNBV 8", "semp":
                        "even:4": "even-space 20 = `even:4`"}
 
 
-def _system_time(d: _Data) -> str | None:
+def _system_time(d: RunData) -> str | None:
     if not d.planners:
         return None
     rows = []
     for p in d.planners:
         paper = PAPER_SYSTEM_S.get(p)
-        rows.append([p, _fmt(float(np.nanmean(d.values(p, "views"))), 0), _ci(d.values(p, "system_s")),
-                     _fmt(float(np.nanmedian(d.values(p, "plan_s_median"))), 2),
-                     _fmt(float(np.nanmean(d.values(p, "motion_s"))), 1), _fmt(paper) if paper else "–"])
+        rows.append([p, fmt_number(float(np.nanmean(d.values(p, "views"))), 0), fmt_ci(d.values(p, "system_s")),
+                     fmt_number(float(np.nanmedian(d.values(p, "plan_s_median"))), 2),
+                     fmt_number(float(np.nanmean(d.values(p, "motion_s"))), 1), fmt_number(paper) if paper else "–"])
     quoted = ", ".join(f"{PAPER_SYSTEM_S[p]} s ({name})" for p, name in _PAPER_SYSTEM_NAMES.items())
     return ("## System time per plant (modelled)\n\nCalibrated model (docs/robot.md, timing model): per-plant and "
             "per-view overheads fitted to the paper's even-space figures, plus the measured planning time and the "
             f"modelled joint moves (2.14 rad/s, 10 rad/s², IK). Paper: {quoted}.\n\n"
-            + _table(["planner", "views", "system s (modelled)", "plan s / view (median)", "moves s",
+            + md_table(["planner", "views", "system s (modelled)", "plan s / view (median)", "moves s",
                       "paper s"], rows))
 
 
-def _clouds(d: _Data) -> str:
+def _clouds(d: RunData) -> str:
     lines = [f"- `{Path(e['run']) / e['cloud_ply']}` — {e['plant']}, {e['planner']}, seed {e['seed']}"
              for e in d.t.episodes if e.get("cloud_ply")]
     return "## Fused clouds (PLY, coloured by organ, per-vertex `label`)\n\n" + "\n".join(lines)
@@ -509,7 +509,7 @@ def nbv_sections(runs: Sequence[str | Path], out: str | Path) -> NBVSections:
         raise InputError(f"{', '.join(map(str, runs))}: no episodes in these runs")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    d = _Data(tables)
+    d = RunData(tables)
     figures: list[Path] = []
     sections = [_summary(d)]
     omitted = []

@@ -28,38 +28,39 @@ class RunTables:
 
 
 
-def _even_n(label: str) -> int | None:
+def even_count(label: str) -> int | None:
     m = re.fullmatch(r"even:(\d+)", label)
     return int(m.group(1)) if m else None
 
 
-def _fmt(x: float, digits: int = 1) -> str:
+def fmt_number(x: float, digits: int = 1) -> str:
     return "–" if x is None or not math.isfinite(x) else f"{x:,.{digits}f}"
 
 
-def _pct(x: float) -> str:
+def fmt_pct(x: float) -> str:
     return "–" if x is None or not math.isfinite(x) else f"{x:+.2f} %"
 
 
-def _ci(values, scale: float = 1.0, digits: int = 1) -> str:
+def fmt_ci(values, scale: float = 1.0, digits: int = 1) -> str:
     m = mean_ci(np.asarray(values, float) * scale)
     if m.n == 0:
         return "–"
-    return _fmt(m.mean, digits) + (f" ± {_fmt(m.half_width, digits)}" if math.isfinite(m.half_width) else "")
+    half = f" ± {fmt_number(m.half_width, digits)}" if math.isfinite(m.half_width) else ""
+    return fmt_number(m.mean, digits) + half
 
 
-def _table(header: list[str], rows: list[list[str]]) -> str:
+def md_table(header: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines)
 
 
-def _metric_suffixes(rows: list[dict]) -> list[str]:
+def metric_suffixes(rows: list[dict]) -> list[str]:
     keys = rows[0].keys() if rows else []
     return [k.removeprefix("coverage_") for k in keys if re.fullmatch(r"coverage_[\d.]+mm", k)]
 
 
-class _Data:
+class RunData:
     """Index of the episodes: by planner, and by (plant, seed) within a planner."""
 
     def __init__(self, t: RunTables) -> None:
@@ -74,7 +75,7 @@ class _Data:
         self.curves: dict[str, dict[tuple, dict[int, dict]]] = {}
         for s in t.steps:
             self.curves.setdefault(s["planner"], {}).setdefault((s["plant"], s["seed"]), {})[s["step"]] = s
-        self.suffixes = _metric_suffixes(t.episodes)
+        self.suffixes = metric_suffixes(t.episodes)
 
     def values(self, planner: str, key: str, pairs: Sequence[tuple] | None = None) -> np.ndarray:
         eps = self.final.get(planner, {})
@@ -95,11 +96,11 @@ class _Data:
         return ks, [per[k] for k in ks]
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
     return write_png(path, fig, dpi=110, bbox_inches="tight")
 
 
-def _figure(nrows: int, ncols: int, size: tuple[float, float]):
+def new_figure(nrows: int, ncols: int, size: tuple[float, float]):
     """A figure on the Agg canvas (no pyplot, no global backend), integer ticks on the x axes (image counts)."""
     from matplotlib.figure import Figure
     from matplotlib.ticker import MaxNLocator
@@ -111,7 +112,7 @@ def _figure(nrows: int, ncols: int, size: tuple[float, float]):
     return fig, axes
 
 
-def _coverage_axes(ax, xlabel: str, voxel: str, title: str) -> None:
+def coverage_axes(ax, xlabel: str, voxel: str, title: str) -> None:
     """Label a GT-coverage panel (y: coverage at `voxel`, %), with a light grid and a small legend."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(f"GT coverage {voxel} (%)")
@@ -120,7 +121,7 @@ def _coverage_axes(ax, xlabel: str, voxel: str, title: str) -> None:
     ax.legend(fontsize=6)
 
 
-def _band(ax, x, groups, label: str, **kw) -> None:
+def plot_band(ax, x, groups, label: str, **kw) -> None:
     stats = [mean_ci(g) for g in groups]
     mean = np.array([s.mean for s in stats])
     lo = np.array([s.low if math.isfinite(s.low) else s.mean for s in stats])
