@@ -7,7 +7,7 @@
 All three have the `predict(points_xyz (N,3) m world, organ=None) → (P,3) float32 m world` method the planners
 call; `organ` (1 stem, 2 leaf, 3 flower) says that the input is one organ's cloud. It is explicit because no
 share of the input can tell: a whole plant's input may hold under 1 % stem points (or none yet) while an
-organ's own segment holds up to 10 % of points nearest another organ at the junctions.
+organ's own segment may hold over 10 % of points nearest another organ at the junctions.
 """
 
 from __future__ import annotations
