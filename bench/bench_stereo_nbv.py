@@ -25,7 +25,6 @@ from bench_stereo import textured_pair, timed  # noqa: E402
 from results_io import machine_fields, write_result  # noqa: E402
 
 from sempnbv_cli.config.nbv import NBVConfig  # noqa: E402
-from sempnbv_cli.config.sgbm import SGBMConfig  # noqa: E402
 from sempnbv_cli.episodes.capture import episode_intrinsics, make_disparity_fn  # noqa: E402
 from sempnbv_cli.models.stereo.sgbm import search_range_px  # noqa: E402
 from sempnbv_cli.sensors.stereo import STEREO_BASELINE_M  # noqa: E402
@@ -45,12 +44,12 @@ def main() -> None:
     base = NBVConfig(width_px=W, height_px=H, threads=1)
     fx = episode_intrinsics(base).fx
     result: dict = {"benchmark": f"stereo depth per NBV view on CPU, one thread, {W} × {H}, rendering excluded",
-                    "sgbm_num_disparities": search_range_px(SGBMConfig(), fx, STEREO_BASELINE_M),
+                    "sgbm_num_disparities": search_range_px(base.sgbm, fx, STEREO_BASELINE_M),
                     "rows": {}}
     load_before = round(os.getloadavg()[0], 2)
     variants = {"filters off": {"stereo_filters": {"enabled": False}}, "filters default": {},
                 # SGBM's own left-right check (disp12_max_diff_px) instead of the mirrored second match
-                "3way, filters without the explicit LR check": {"sgbm": {"mode": "3way"},
+                "3way, filters without the explicit LR check": {"sgbm": base.sgbm.model_dump() | {"mode": "3way"},
                                                                 "stereo_filters": {"lr_max_diff_px": 0.0}}}
     for source in ("sgbm", "net"):
         for name, update in variants.items():
@@ -63,7 +62,7 @@ def main() -> None:
             result["rows"][f"{source}, {name}"] = row
             print(source, name, row, flush=True)
     result.update({
-        "note": "make_disparity_fn of the nbv config at 1280 × 720 (SGBM: default SGBMConfig, range from fx·B / "
+        "note": "make_disparity_fn of the nbv config at 1280 × 720 (SGBM: nbv.sgbm, range from fx·B / "
                 "0.15 m; net: data/models/stereo_tiny.pt, valid_iters); filters default: left-right check on the "
                 "mirrored pair and the flying-pixel test (multi-view consistency is in the fusion, not per view); "
                 "3way: nbv.sgbm.mode 3way and nbv.stereo_filters.lr_max_diff_px 0, the fast setting (its cost in "
