@@ -7,6 +7,7 @@ import numpy as np
 
 from sempnbv_cli.geometry.backproject import backproject_depth
 from sempnbv_cli.geometry.types import LabeledPoints
+from sempnbv_cli.geometry.voxels import voxel_keys
 from sempnbv_cli.sensors.stereo import depth_from_disparity
 
 #: Voxel of the neighbours' obstacle points (clearance needs no finer grid).
@@ -35,8 +36,6 @@ def obstacle_points(depth_m: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
                     ) -> np.ndarray:
     """World points (N,3) float64 of the pixels with depth inside obstacle_mask (H,W) bool (the neighbouring
     plants), one per 5 mm voxel (OBSTACLE_VOXEL_M): a planner's obstacles."""
-    from sempnbv_cli.geometry.voxels import voxel_keys
-
     mask = np.asarray(obstacle_mask, bool) & (np.asarray(depth_m) > 0)
     if not mask.any():
         return np.zeros((0, 3))

@@ -159,13 +159,12 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
     cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)[:, :3, 3]
     frontier = omap.centres_m((free_space or FreeSpace()).frontier(omap, cams))
     pred = predicted_missing(pn_xyz, obs, omap, cams, options.sim_predicted_voxel_m)
-    pred_map_keys = unique_voxel_keys(pred, v) if len(pred) else np.zeros(0, np.int64)
-    inside = np.isin(pred_map_keys, occ_keys, assume_unique=True)
+    pred_map_keys = voxel_keys(pred, v)             # (P,) the map voxel of each predicted-missing voxel
+    inside = np.isin(pred_map_keys, occ_keys)
     # a predicted voxel inside a partly observed map voxel sits behind that cube's face: its rays may end up
     # to the cube's diagonal short of it
     tolerance = np.concatenate([np.full(len(frontier), HIT_TOLERANCE_VOXELS * v),
-                                np.where(np.isin(voxel_keys(pred, v), occ_keys), np.sqrt(3.0) * v,
-                                         HIT_TOLERANCE_VOXELS * v)])
+                                np.where(inside, np.sqrt(3.0) * v, HIT_TOLERANCE_VOXELS * v)])
     xyz = np.vstack([frontier, pred])
     weight = np.concatenate([np.ones(len(frontier)), np.full(len(pred), options.sim_predicted_weight)])
     occ_xyz = omap.centres_m(omap.occupied_ijk)
@@ -180,7 +179,7 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
         # normals only of the occupied voxels that some target is nearest to
         used, back = np.unique(nearest, return_inverse=True)
         normals = voxel_normals(occ_xyz, used, occ_tree)[back]
-    new_blockers = pred_map_keys[~inside]
+    new_blockers = np.unique(pred_map_keys[~inside])
     blockers = (omap, OccupancyMap(None, v, occupied_keys=new_blockers)) if len(new_blockers) else (omap,)
     return Targets(xyz, weight, normals, tolerance, omap, blockers, pred, len(frontier), len(pred))
 

@@ -96,13 +96,15 @@ def evaluate_stereo(data: str | Path, checkpoints: dict[str, str | Path] | None 
     # load every checkpoint before the first row runs: a bad file fails at once
     predictors = {label: load_stereo_predictor(path, device, iters) for label, path in checkpoints.items()}
     if sgbm:
-        # a set that states its disparity search (real photographs) is searched over that range
-        sgbm_range = ({"config": (sgbm_config or SGBMConfig()).model_copy(
-            update={"num_disparities": ds.search_range_px})} if ds.search_range_px
-            else {"config": sgbm_config, "fx_px": ds.fx_px, "baseline_m": ds.baseline_m})
+        # a set that states its disparity search (real photographs) is searched over that range, others over
+        # the depths beyond the config's min_depth_m for the file's fx and baseline
+        sgbm_cfg, fx_px, baseline_m = sgbm_config, ds.fx_px, ds.baseline_m
+        if ds.search_range_px:
+            sgbm_cfg = (sgbm_config or SGBMConfig()).model_copy(update={"num_disparities": ds.search_range_px})
+            fx_px = baseline_m = None
 
         def run_sgbm(left: np.ndarray, right: np.ndarray) -> np.ndarray:
-            return sgbm_disparity(left, right, **sgbm_range)
+            return sgbm_disparity(left, right, sgbm_cfg, fx_px=fx_px, baseline_m=baseline_m)
 
         summary, per = _row(run_sgbm, ds, progress)
         result["rows"][SGBM_LABEL] = summary | {"kind": "sgbm"}

@@ -199,31 +199,6 @@ def test_stereo_depth_episodes_are_labelled_by_depth_and_compared_with_gt(tmp_pa
     assert row.split("|")[3].strip() == "1"                  # one common episode (taro, seed 0)
 
 
-def test_a_stereo_episode_is_deterministic_and_resumes_to_the_same_tables(tmp_path, plant_cache_dir):
-    """--depth sgbm with the default filters: two runs give the same steps, and a run killed after its first
-    episode resumes with the second only, to the same tables and fused clouds."""
-    cfg = tiny_config(depth_source="sgbm", width_px=320, height_px=180, species=["T"], seeds=2,
-                      planners=["even:27"])
-    ref = tmp_path / "ref"
-    run_nbv(cfg, ref, cache_dir=plant_cache_dir)
-
-    def kill_after_first(event, value):
-        if event == "done":
-            raise KeyboardInterrupt
-
-    out = tmp_path / "killed"
-    with pytest.raises(KeyboardInterrupt):
-        run_nbv(cfg, out, cache_dir=plant_cache_dir, progress=kill_after_first)
-    assert sorted(p.name for p in (out / "episodes").glob("*.json")) == ["taro-0__even-27-sgbm__s0.json"]
-    events = []
-    run = run_nbv(cfg, out, cache_dir=plant_cache_dir, progress=lambda e, v: events.append(e))
-    assert events.count("skipped") == 1 and len(run.computed) == 1
-    assert _strip(read_csv(out / "steps.csv")) == _strip(read_csv(ref / "steps.csv"))
-    assert {float(r["precision_2mm"]) for r in read_csv(ref / "steps.csv")} != {1.0}   # stereo, not GT depth
-    for ply in sorted((ref / "clouds").glob("*.ply")):
-        assert (out / "clouds" / ply.name).read_bytes() == ply.read_bytes()
-
-
 def _snapshot(folder):
     return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 

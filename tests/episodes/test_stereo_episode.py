@@ -40,6 +40,9 @@ def test_a_stereo_run_is_deterministic_and_resumes_with_the_same_rows(sgbm_run, 
     run_nbv(_cfg(), killed, cache_dir=plant_cache_dir, progress=lambda e, v: events.append(e))
     assert events.count("skipped") == 1 and events.count("done") == 1
     assert _strip(read_csv(killed / "steps.csv")) == _strip(read_csv(sgbm_run / "steps.csv"))
+    assert {float(r["precision_2mm"]) for r in read_csv(sgbm_run / "steps.csv")} != {1.0}   # stereo, not GT
+    clouds = sorted((sgbm_run / "clouds").glob("*.ply"))
+    assert clouds and all((killed / "clouds" / c.name).read_bytes() == c.read_bytes() for c in clouds)
 
 
 def test_with_two_views_to_agree_the_metrics_count_only_agreed_voxels(sgbm_run):
