@@ -58,6 +58,8 @@ DEFAULT_CKPT = Path(sempnbv_cli.__file__).resolve().parent.parent / "data" / "mo
 #: Config fields that do not change an episode's result (so a run folder may be extended with them).
 NON_RESULT_FIELDS = ("planners", "seeds", "seed", "species", "workers", "threads", "device", "ckpt", "executor",
                      "address", "retries")
+#: Config fields that only stereo depth reads: ground-truth-depth episodes do not depend on them.
+STEREO_FIELDS = ("stereo_ckpt", "stereo_filters", "sgbm")
 #: Episode-order columns of episodes.csv before the summary values.
 BOUND_COLUMNS = ("plant", "species", "seed", "k")
 
@@ -134,9 +136,10 @@ def resolve_checkpoint(cfg: NBVConfig, planners: list[PlannerInfo]) -> Path | No
 
 
 def config_stamp(cfg: NBVConfig) -> str:
-    """Hash of the fields that determine an episode's result."""
+    """Hash of the fields that determine an episode's result (the stereo settings only for stereo depth, so that
+    a ground-truth-depth run folder resumes whatever they are)."""
     d = cfg.model_dump(mode="json")
-    for k in NON_RESULT_FIELDS:
+    for k in NON_RESULT_FIELDS + (STEREO_FIELDS if cfg.depth_source == "gt" else ()):
         d.pop(k, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 

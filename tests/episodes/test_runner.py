@@ -203,6 +203,15 @@ def _snapshot(folder):
     return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
+def test_the_stereo_settings_stamp_only_stereo_depth_runs():
+    from sempnbv_cli.episodes.runner import config_stamp
+
+    fast = {"sgbm": {"mode": "3way"}, "stereo_filters": {"lr_max_diff_px": 0.0}}
+    assert config_stamp(tiny_config()) == config_stamp(tiny_config(**fast))
+    assert config_stamp(tiny_config(depth_source="sgbm")) != config_stamp(tiny_config(depth_source="sgbm", **fast))
+    assert config_stamp(tiny_config()) != config_stamp(tiny_config(width_px=192, height_px=108))
+
+
 def test_a_refused_run_changes_nothing_and_a_locked_folder_refuses(tmp_path, plant_cache_dir):
     out = tmp_path / "run"
     cfg = tiny_config(species=["T"], planners=["even:27"])
