@@ -2,7 +2,7 @@
 # `make reproduce-paper [SCALE=cpu|ci|paper] [OUT=DIR]`: the paper's evidence end to end, then one report.
 #   scenes + datasets → train completion (tiny) ‖ train stereo (generic → plants) → export → Table I, Table II (plant renders; real photographs) →
 #   NBV episodes (even-space sweep, WholeNBV, Pred-NBV r100/1000/10000, SemP-NBV, Stem/Leaf/FlowerNBV, oracle,
-#   volumetric; ground-truth depth, then SGBM and learned stereo depth) → `sempnbv report`.
+#   volumetric, SimNBV; ground-truth depth, then SGBM and learned stereo depth) → `sempnbv report`.
 # Every stage resumes where a killed run stopped: datasets keep their finished shards, training resumes from
 # last.pt, finished evaluations and episodes are not recomputed. Rerun the same command after a crash.
 set -euo pipefail
@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 SCALE=${SCALE:-cpu}
 BIN=${BIN:-.venv/bin}
 SEMPNBV="$BIN/sempnbv"
-ORGANS=whole,pred:r100,pred:r1000,pred:r10000,semp,stem,leaf,flower,oracle,volumetric
+ORGANS=whole,pred:r100,pred:r1000,pred:r10000,semp,stem,leaf,flower,oracle,volumetric,sim
 case "$SCALE" in
   # CI: every stage in seconds (160 × 90 images, 3-view episodes, one epoch / two steps of training), 2 plants.
   ci) CONFIG=configs/ci.yaml; EVEN=even:38,even:11,even:4; NBV_ONLY=(--species B,IC); STEREO_STEPS=(); FINETUNE_STEPS=() ;;
@@ -69,10 +69,10 @@ log "Table I (completion) and Table II (stereo)"
 log "NBV episodes with ground-truth depth: $EVEN,$ORGANS"
 "$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${NBV_ONLY[@]}" --planner "$EVEN,$ORGANS" \
   --ckpt "$R/models/completion.pt" --out "$R/nbv/gt"
-log "NBV episodes with SGBM and with learned stereo depth: even:11, whole, semp"
-"$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${NBV_ONLY[@]}" --planner even:11,whole,semp \
+log "NBV episodes with SGBM and with learned stereo depth: even:11, whole, semp, sim"
+"$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${NBV_ONLY[@]}" --planner even:11,whole,semp,sim \
   --ckpt "$R/models/completion.pt" --depth sgbm --out "$R/nbv/sgbm"
-"$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${NBV_ONLY[@]}" --planner even:11,whole,semp \
+"$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${NBV_ONLY[@]}" --planner even:11,whole,semp,sim \
   --ckpt "$R/models/completion.pt" --depth net --stereo-ckpt "$R/models/stereo.pt" --out "$R/nbv/net"
 
 log "report"
