@@ -12,8 +12,9 @@ Per call (docs/planners.md, "SimNBV"):
    point and from the neighbours' observed points, and (checked in rank order) the arm reaches it.
 3. Simulated capture. Each target is projected into each candidate's image at the camera's resolution
    (`geometry.backproject.pixel_indices_batch`): it counts when it falls inside the image and the depth range
-   and the ray from the camera reaches it before any observed or predicted voxel (exact ray casting against
-   the voxels as cubes, the volumetric planner's map, so that scoring and carving agree). Its gain is
+   and the ray from the camera reaches it before any observed or predicted voxel or any measured voxel of the
+   neighbours (exact ray casting against the voxels as cubes, the volumetric planner's map, so that scoring
+   and carving agree; a target's own cube does not hide it). Its gain is
    weighted by the pixel density it would get, (2 mm · f / z)² · |cos incidence| capped at 1, by its organ's weight
    (rarer organs weigh more, `sim_organ_weight`; `sim:whole` weighs every organ alike) and predicted targets
    by `sim_predicted_weight`.
@@ -52,6 +53,8 @@ NORMAL_NEIGHBOURS = 10
 NEAR_M, FAR_M = 0.05, 1.5
 #: Two-stage scoring: every candidate on this many targets, then the best SIM_REFINED on `sim_max_targets`.
 SIM_COARSE_TARGETS = 800
+#: Voxel (m) of the neighbours' measured points (`PlanContext.obstacles_xyz`) as blockers of the simulated capture.
+NEIGHBOUR_VOXEL_M = 0.005
 SIM_REFINED = 24
 
 
@@ -161,10 +164,13 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
     pred = predicted_missing(pn_xyz, obs, omap, cams, options.sim_predicted_voxel_m)
     pred_map_keys = voxel_keys(pred, v)             # (P,) the map voxel of each predicted-missing voxel
     inside = np.isin(pred_map_keys, occ_keys)
-    # a predicted voxel inside a partly observed map voxel sits behind that cube's face: its rays may end up
-    # to the cube's diagonal short of it
-    tolerance = np.concatenate([np.full(len(frontier), HIT_TOLERANCE_VOXELS * v),
-                                np.where(inside, np.sqrt(3.0) * v, HIT_TOLERANCE_VOXELS * v)])
+    new_blockers = np.unique(pred_map_keys[~inside])
+    # A predicted voxel sits inside its own map voxel, which blocks rays (observed, or predicted: a blocker), so
+    # its rays may end up to the cube's diagonal short of it. A frontier voxel that holds predicted points is a
+    # blocker itself: its rays may end half the diagonal short of its centre.
+    frontier_blocked = np.isin(voxel_keys(frontier, v), new_blockers)
+    tolerance = np.concatenate([np.where(frontier_blocked, 0.5 * np.sqrt(3.0) * v, HIT_TOLERANCE_VOXELS * v),
+                                np.full(len(pred), np.sqrt(3.0) * v)])
     xyz = np.vstack([frontier, pred])
     weight = np.concatenate([np.ones(len(frontier)), np.full(len(pred), options.sim_predicted_weight)])
     occ_xyz = omap.centres_m(omap.occupied_ijk)
@@ -179,8 +185,11 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
         # normals only of the occupied voxels that some target is nearest to
         used, back = np.unique(nearest, return_inverse=True)
         normals = voxel_normals(occ_xyz, used, occ_tree)[back]
-    new_blockers = np.unique(pred_map_keys[~inside])
     blockers = (omap, OccupancyMap(None, v, occupied_keys=new_blockers)) if len(new_blockers) else (omap,)
+    neighbours = np.zeros((0, 3)) if ctx.obstacles_xyz is None else np.asarray(ctx.obstacles_xyz, np.float64)
+    if len(neighbours):
+        # the neighbours' leaves hide the target as they will in the image (their points come on 5 mm voxels)
+        blockers += (OccupancyMap(neighbours.reshape(-1, 3), NEIGHBOUR_VOXEL_M),)
     return Targets(xyz, weight, normals, tolerance, omap, blockers, pred, len(frontier), len(pred))
 
 
@@ -202,20 +211,30 @@ def ranked_gains(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics
     return np.concatenate([np.sort(top)[np.argsort(-fine, kind="stable")], order[SIM_REFINED:]]), gain
 
 
-def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, max_targets: int
-                   ) -> np.ndarray:
-    """Predicted gain (K,) of each candidate: the weighted targets its simulated capture sees (inside the image
-    and the depth range, no observed or predicted voxel on the way), at the pixel density it would give them;
-    scored on an even subsample of at most `max_targets` targets, scaled back to all of them."""
-    if len(cands) == 0 or len(targets.xyz) == 0:
-        return np.zeros(len(cands))
-    pick = subsample(len(targets.xyz), max_targets)
-    t_xyz, t_w, t_n, t_tol = targets.xyz[pick], targets.weight[pick], targets.normal[pick], targets.tolerance_m[pick]
+def simulated_visibility(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, pick: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Which of the targets `pick` (P,) int each candidate's simulated capture sees, (K,P) bool (inside the
+    image and the depth range, no observed or predicted voxel on the way up to the target's tolerance), and
+    their depths (K,P) float32 m."""
+    t_xyz, t_tol = targets.xyz[pick], targets.tolerance_m[pick]
     pix, depth = pixel_indices_batch(t_xyz, intr.K, cands.T_world_cam, intr.width_px, intr.height_px, NEAR_M, FAR_M)
     seen = pix >= 0
     c, t = np.nonzero(seen)
     for blocker in targets.blockers:
         seen[c, t] &= blocker.reaches_pairs(cands.eyes_xyz[c], t_xyz[t], t_tol[t])
+    return seen, depth
+
+
+def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, max_targets: int
+                   ) -> np.ndarray:
+    """Predicted gain (K,) of each candidate: the weighted targets its simulated capture sees
+    (`simulated_visibility`), at the pixel density it would give them; scored on an even subsample of at most
+    `max_targets` targets, scaled back to all of them."""
+    if len(cands) == 0 or len(targets.xyz) == 0:
+        return np.zeros(len(cands))
+    pick = subsample(len(targets.xyz), max_targets)
+    t_xyz, t_w, t_n = targets.xyz[pick], targets.weight[pick], targets.normal[pick]
+    seen, depth = simulated_visibility(cands, targets, intr, pick)
     # |(t − e) · n| / |t − e| for every candidate e and target t, from inner products (no (C,T,3) array)
     eyes = cands.eyes_xyz
     dot = np.einsum("tj,tj->t", t_xyz, t_n)[None] - eyes @ t_n.T
