@@ -1,8 +1,8 @@
 """The completion ablation: what stands in for P_p (`--completer model|truth|none`, or a spec suffix `whole/truth`).
 
 - `model`: the completion checkpoint (`models.completion.Completer`);
-- `truth`: dense samples of the target's true surface, so that a planner is scored as if completion were
-  perfect. For an organ's cloud (SemP-NBV's segments) it is that organ's true surface;
+- `truth`: dense samples of the target's true surface (one per 2 mm voxel), so that a planner is scored as if
+  completion were perfect. For an organ's cloud (SemP-NBV's segments) it is that organ's true surface;
 - `none`: the observed input itself, so that nothing is predicted new.
 All three have the `predict(points_xyz (N,3) m world, organ=None) → (P,3) float32 m world` method the planners
 call; `organ` (1 stem, 2 leaf, 3 flower) says that the input is one organ's cloud. It is explicit because no
@@ -18,33 +18,37 @@ from typing import Any
 import numpy as np
 
 from sempnbv_cli.geometry.types import LabeledPoints
+from sempnbv_cli.geometry.voxels import voxel_keys
 from sempnbv_cli.planners import COMPLETER_MODES
 
-#: Points a stand-in returns, as the shipped model's output.
-OUTPUT_POINTS = 16384
+#: Voxel (m) of the true stand-in: one true sample per voxel of the coverage metric's 2 mm.
+TRUTH_VOXEL_M = 0.002
 
 
 class TruthCompleter:
-    """P_p = an even, fixed subsample of the target's true surface samples (of one organ's, for an organ cloud)."""
+    """P_p = the target's true surface at the metric's resolution: one true sample per 2 mm voxel (the first of
+    each voxel in the samples' order), of the whole plant, or of one organ for an organ's cloud."""
 
     name = "truth"
 
-    def __init__(self, surface: LabeledPoints, n_points: int = OUTPUT_POINTS, seed: int = 0) -> None:
-        xyz = np.asarray(surface.xyz, np.float64)
-        semantic = np.asarray(surface.semantic)
-        keep = np.sort(np.random.default_rng(seed).permutation(len(xyz))[:n_points])
-        self.surface_xyz = xyz[keep].astype(np.float32)
-        #: per organ id: its own subsample, so that a small organ keeps up to n_points samples too
-        self.organ_xyz = {}
-        for label in np.unique(semantic):
-            own = np.flatnonzero(semantic == label)
-            pick = np.sort(np.random.default_rng(seed).permutation(len(own))[:n_points])
-            self.organ_xyz[int(label)] = xyz[own[pick]].astype(np.float32)
+    def __init__(self, surface: LabeledPoints, voxel_m: float = TRUTH_VOXEL_M) -> None:
+        xyz = np.asarray(surface.xyz, np.float64).reshape(-1, 3)
+        semantic = np.asarray(surface.semantic).reshape(-1)
+        self.surface_xyz = _one_per_voxel(xyz, voxel_m)
+        #: per organ id: its own samples, one per voxel (voxels shared with another organ stay in both)
+        self.organ_xyz = {int(label): _one_per_voxel(xyz[semantic == label], voxel_m)
+                          for label in np.unique(semantic)}
 
     def predict(self, points_xyz: np.ndarray, organ: int | None = None) -> np.ndarray:
         if organ is None:
             return self.surface_xyz.copy()
         return self.organ_xyz.get(int(organ), np.zeros((0, 3), np.float32)).copy()
+
+
+def _one_per_voxel(xyz: np.ndarray, voxel_m: float) -> np.ndarray:
+    """The first point (in order) of each `voxel_m` voxel of xyz (N,3) m, as (V,3) float32, in voxel-key order."""
+    first = np.unique(voxel_keys(xyz, voxel_m), return_index=True)[1]
+    return xyz[first].astype(np.float32)
 
 
 class ObservedCompleter:

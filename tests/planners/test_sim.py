@@ -109,20 +109,24 @@ def test_voxel_labels_are_the_majority_of_their_points_ties_to_the_smaller_id():
 
 
 def test_truth_completer_hands_over_the_true_surface_and_for_an_organ_only_that_organ():
+    from sempnbv_cli.geometry.voxels import unique_voxel_keys
+
     rng = np.random.default_rng(2)
-    xyz = rng.uniform(0, 0.1, (50000, 3))
-    sem = np.where(xyz[:, 0] < 0.02, 1, 2).astype(np.uint8)
+    xyz = rng.uniform(0, 0.02, (50000, 3))                          # about 50 samples per 2 mm voxel
+    sem = np.where(xyz[:, 0] < 0.004, 1, 2).astype(np.uint8)
     surface = LabeledPoints(xyz, sem, np.ones(len(xyz), np.uint16))
     truth = TruthCompleter(surface)
     rows = {tuple(p) for p in xyz.astype(np.float32).tolist()}
-    # a whole plant's input gets the whole surface, stems included, even when it holds no stem point yet
+    # a whole plant's input gets the whole surface, one true sample per 2 mm voxel, stems included, even when
+    # it holds no stem point yet
     whole = truth.predict(xyz[sem == 2][::50])
-    assert len(whole) == 16384 and all(tuple(p) in rows for p in whole.tolist())
-    assert 0.15 < np.mean(whole[:, 0] < 0.02) < 0.25
+    assert all(tuple(p) in rows for p in whole.tolist())
+    np.testing.assert_array_equal(np.sort(unique_voxel_keys(whole, 0.002)), unique_voxel_keys(xyz, 0.002))
+    assert len(whole) == len(unique_voxel_keys(xyz, 0.002))
     # an organ's segment gets that organ's surface and nothing else, whatever its points are near
     stem_only = truth.predict(xyz[::50], organ=1)
-    assert len(stem_only) == min(16384, int((sem == 1).sum())) and np.all(stem_only[:, 0] < 0.02)
-    assert all(tuple(p) in rows for p in stem_only.tolist())
+    assert np.all(stem_only[:, 0] < 0.004) and all(tuple(p) in rows for p in stem_only.tolist())
+    np.testing.assert_array_equal(unique_voxel_keys(stem_only, 0.002), unique_voxel_keys(xyz[sem == 1], 0.002))
     assert len(truth.predict(xyz[:10], organ=3)) == 0
     assert isinstance(make_completer("truth", None, "cpu", 1, surface), TruthCompleter)
     obs = ObservedCompleter().predict(xyz[:10])
