@@ -18,7 +18,9 @@ STEREO_GENERIC ?= runs/quick_stereo_generic
 STEREO_RUNS ?= runs/stereo
 STEREO_MODEL ?= data/models/stereo_tiny.pt
 STEREO_REAL ?= runs/stereo_real
-# `make reproduce-paper`: cpu (default: configs/quick.yaml, ≈ 2–2.5 h on 2 cores), ci (configs/ci.yaml, minutes) or
+# `make reproduce-paper`: cpu (default: configs/quick.yaml; ≈ 2–2.5 h on 2 cores when its NBV episodes ran at
+# 480 × 270; at 1280 × 720 expect 5 h or more, the learned-stereo episodes alone being 384 views at 20–40 s
+# each on one core), ci (configs/ci.yaml, minutes) or
 # paper (configs/paper.yaml, for a GPU or a cluster); everything goes under REPRODUCE_OUT.
 SCALE ?= cpu
 REPRODUCE_OUT ?= runs/reproduce-$(SCALE)
