@@ -220,8 +220,10 @@ def simulated_visibility(cands: RichCandidates, targets: Targets, intr: CameraIn
     pix, depth = pixel_indices_batch(t_xyz, intr.K, cands.T_world_cam, intr.width_px, intr.height_px, NEAR_M, FAR_M)
     seen = pix >= 0
     c, t = np.nonzero(seen)
-    for blocker in targets.blockers:
-        seen[c, t] &= blocker.reaches_pairs(cands.eyes_xyz[c], t_xyz[t], t_tol[t])
+    for blocker in targets.blockers:            # each map casts only the rays that the ones before let through
+        reached = blocker.reaches_pairs(cands.eyes_xyz[c], t_xyz[t], t_tol[t])
+        seen[c[~reached], t[~reached]] = False
+        c, t = c[reached], t[reached]
     return seen, depth
 
 
