@@ -7,11 +7,8 @@ import numpy as np
 
 from sempnbv_cli.geometry.backproject import backproject_depth
 from sempnbv_cli.geometry.types import LabeledPoints
-from sempnbv_cli.geometry.voxels import voxel_keys
+from sempnbv_cli.geometry.voxels import OBSTACLE_VOXEL_M, first_per_voxel
 from sempnbv_cli.sensors.stereo import depth_from_disparity
-
-#: Voxel of the neighbours' obstacle points (clearance needs no finer grid).
-OBSTACLE_VOXEL_M = 0.005
 
 
 def sensed_depth(disparity_px: np.ndarray, fx_px: float, baseline_m: float, depth_trunc_m: float) -> np.ndarray:
@@ -40,5 +37,4 @@ def obstacle_points(depth_m: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
     if not mask.any():
         return np.zeros((0, 3))
     xyz = backproject_depth(depth_m, K, T_world_cam, mask=mask).xyz.astype(np.float64)
-    _, first = np.unique(voxel_keys(xyz, OBSTACLE_VOXEL_M), return_index=True)
-    return xyz[first]
+    return xyz[first_per_voxel(xyz, OBSTACLE_VOXEL_M)]

@@ -12,6 +12,10 @@ import numpy as np
 
 from sempnbv_cli.geometry.types import LabeledPoints
 
+#: Voxel (m) of the neighbours' obstacle points that fusion hands the planners (one point per voxel): clearance
+#: and the occlusion of a simulated capture need no finer grid.
+OBSTACLE_VOXEL_M = 0.005
+
 _BITS = 21
 _OFFSET = 1 << (_BITS - 1)
 _MASK = (1 << _BITS) - 1
@@ -50,6 +54,12 @@ def voxel_centres(keys: np.ndarray, voxel_m: float) -> np.ndarray:
 def unique_voxel_keys(xyz: np.ndarray, voxel_m: float) -> np.ndarray:
     """Sorted unique keys of the voxels occupied by the points."""
     return np.unique(voxel_keys(xyz, voxel_m))
+
+
+def first_per_voxel(xyz: np.ndarray, voxel_m: float) -> np.ndarray:
+    """Indices (V,) int64 of the first point (in order) of each `voxel_m` voxel of xyz (N,3) m, in voxel-key
+    order: a deterministic one-point-per-voxel subsample that keeps real points."""
+    return np.unique(voxel_keys(xyz, voxel_m), return_index=True)[1]
 
 
 def count_unique_voxels(xyz: np.ndarray, voxel_m: float) -> int:

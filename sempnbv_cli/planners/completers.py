@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from sempnbv_cli.geometry.types import LabeledPoints
-from sempnbv_cli.geometry.voxels import voxel_keys
+from sempnbv_cli.geometry.voxels import first_per_voxel
 from sempnbv_cli.planners import COMPLETER_MODES
 
 #: Voxel (m) of the true stand-in: one true sample per voxel of the coverage metric's 2 mm.
@@ -34,21 +34,17 @@ class TruthCompleter:
     def __init__(self, surface: LabeledPoints, voxel_m: float = TRUTH_VOXEL_M) -> None:
         xyz = np.asarray(surface.xyz, np.float64).reshape(-1, 3)
         semantic = np.asarray(surface.semantic).reshape(-1)
-        self.surface_xyz = _one_per_voxel(xyz, voxel_m)
+        self.surface_xyz = xyz[first_per_voxel(xyz, voxel_m)].astype(np.float32)
         #: per organ id: its own samples, one per voxel (voxels shared with another organ stay in both)
-        self.organ_xyz = {int(label): _one_per_voxel(xyz[semantic == label], voxel_m)
-                          for label in np.unique(semantic)}
+        self.organ_xyz = {}
+        for label in np.unique(semantic):
+            own = xyz[semantic == label]
+            self.organ_xyz[int(label)] = own[first_per_voxel(own, voxel_m)].astype(np.float32)
 
     def predict(self, points_xyz: np.ndarray, organ: int | None = None) -> np.ndarray:
         if organ is None:
             return self.surface_xyz.copy()
         return self.organ_xyz.get(int(organ), np.zeros((0, 3), np.float32)).copy()
-
-
-def _one_per_voxel(xyz: np.ndarray, voxel_m: float) -> np.ndarray:
-    """The first point (in order) of each `voxel_m` voxel of xyz (N,3) m, as (V,3) float32, in voxel-key order."""
-    first = np.unique(voxel_keys(xyz, voxel_m), return_index=True)[1]
-    return xyz[first].astype(np.float32)
 
 
 class ObservedCompleter:

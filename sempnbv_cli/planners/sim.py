@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.backproject import pixel_indices_batch
 from sempnbv_cli.geometry.voxels import (
+    OBSTACLE_VOXEL_M,
     majority_per_group,
     pack_voxel_indices,
     unique_voxel_keys,
@@ -53,8 +54,6 @@ NORMAL_NEIGHBOURS = 10
 NEAR_M, FAR_M = 0.05, 1.5
 #: Two-stage scoring: every candidate on this many targets, then the best SIM_REFINED on `sim_max_targets`.
 SIM_COARSE_TARGETS = 800
-#: Voxel (m) of the neighbours' measured points (`PlanContext.obstacles_xyz`) as blockers of the simulated capture.
-NEIGHBOUR_VOXEL_M = 0.005
 SIM_REFINED = 24
 
 
@@ -70,8 +69,8 @@ class Targets:
     #: (T,) m: a ray reaches its target when nothing is hit until this far short of it
     tolerance_m: np.ndarray
     omap: OccupancyMap
-    #: the observed and the predicted voxels as ray-castable cubes (what hides a target), one map each: the
-    #: observed map is the carving map, so only the few predicted voxels need a scene of their own
+    #: what hides a target, as ray-castable cubes, one map each: the observed voxels (the carving map), the
+    #: predicted ones and the neighbours' measured ones
     blockers: tuple[OccupancyMap, ...]
     predicted_xyz: np.ndarray
     n_frontier: int
@@ -186,10 +185,9 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
         used, back = np.unique(nearest, return_inverse=True)
         normals = voxel_normals(occ_xyz, used, occ_tree)[back]
     blockers = (omap, OccupancyMap(None, v, occupied_keys=new_blockers)) if len(new_blockers) else (omap,)
-    neighbours = np.zeros((0, 3)) if ctx.obstacles_xyz is None else np.asarray(ctx.obstacles_xyz, np.float64)
-    if len(neighbours):
-        # the neighbours' leaves hide the target as they will in the image (their points come on 5 mm voxels)
-        blockers += (OccupancyMap(neighbours.reshape(-1, 3), NEIGHBOUR_VOXEL_M),)
+    if ctx.obstacles_xyz is not None and len(ctx.obstacles_xyz):
+        # the neighbours' leaves hide the target as they will in the image (their points come one per voxel)
+        blockers += (OccupancyMap(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3), OBSTACLE_VOXEL_M),)
     return Targets(xyz, weight, normals, tolerance, omap, blockers, pred, len(frontier), len(pred))
 
 
@@ -214,7 +212,7 @@ def ranked_gains(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics
 def simulated_visibility(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, pick: np.ndarray
                          ) -> tuple[np.ndarray, np.ndarray]:
     """Which of the targets `pick` (P,) int each candidate's simulated capture sees, (K,P) bool (inside the
-    image and the depth range, no observed or predicted voxel on the way up to the target's tolerance), and
+    image and the depth range, no voxel of `targets.blockers` on the way up to the target's tolerance), and
     their depths (K,P) float32 m."""
     t_xyz, t_tol = targets.xyz[pick], targets.tolerance_m[pick]
     pix, depth = pixel_indices_batch(t_xyz, intr.K, cands.T_world_cam, intr.width_px, intr.height_px, NEAR_M, FAR_M)

@@ -70,3 +70,16 @@ def test_majority_vote_counts_and_sorts_alike(monkeypatch):
     counts = np.zeros((31, 4), int)
     np.add.at(counts, (inverse, values), 1)
     np.testing.assert_array_equal(dense, counts.argmax(axis=1))
+
+
+def test_first_per_voxel_keeps_each_voxels_first_point():
+    from sempnbv_cli.geometry.voxels import first_per_voxel, voxel_keys
+
+    xyz = np.random.default_rng(3).uniform(-0.01, 0.01, (2000, 3))
+    keys = voxel_keys(xyz, 0.004)
+    first = {}
+    for i, k in enumerate(keys.tolist()):
+        first.setdefault(k, i)
+    idx = first_per_voxel(xyz, 0.004)
+    assert sorted(idx.tolist()) == sorted(first.values())
+    assert np.all(np.diff(keys[idx]) > 0)                          # one per voxel, in key order

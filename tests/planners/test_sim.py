@@ -6,7 +6,13 @@ import pytest
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.planners.base import PlanContext
-from sempnbv_cli.planners.candidates import clearance_ok, rich_candidates, view_directions, weighted_centroids
+from sempnbv_cli.planners.candidates import (
+    RichCandidates,
+    clearance_ok,
+    rich_candidates,
+    view_directions,
+    weighted_centroids,
+)
 from sempnbv_cli.planners.completers import ObservedCompleter, TruthCompleter, make_completer
 from sempnbv_cli.planners.sim import SimNBVPlanner, organ_weights, voxel_labels
 from sempnbv_cli.sensors.intrinsics import rpi_cam3_wide
@@ -184,52 +190,55 @@ def test_rich_candidates_at_the_grid_radius_are_the_grid_poses_bit_for_bit():
     np.testing.assert_array_equal(at40[80], top_down_pose(CENTRE, 0.40))
 
 
+#: A sphere whose top-down view saw the cap facing it; the rest is only predicted (FakeCompleter).
+SPHERE = fibonacci_sphere(60000, 0.08)
+
+
+def _side_view() -> RichCandidates:
+    """The rich candidate of the lowest ring (0.30 m, 5 cm above the centre): it looks at the unseen side."""
+    cands = rich_candidates(CENTRE[None], [0.30])
+    return cands.subset(np.arange(len(cands)) == int(np.argmin(np.abs(cands.eyes_xyz[:, 2] - CENTRE[2] - 0.05))))
+
+
+def _predicted_seen(side: RichCandidates, neighbours_xyz=None) -> tuple[np.ndarray, np.ndarray]:
+    """The predicted-missing targets (P,3) of SPHERE after the top-down view, and which of them (P,) bool the
+    side view's simulated capture sees."""
+    from sempnbv_cli.planners.sim import find_targets, simulated_visibility
+
+    top = top_down_pose(CENTRE, 0.40)[:3, 3]
+    observed = SPHERE[np.einsum("pj,pj->p", SPHERE - CENTRE, top - SPHERE) > 0]   # what the top-down view saw
+    ctx = _context(observed, neighbours_xyz, completer=FakeCompleter(SPHERE))
+    targets = find_targets(ctx, SimNBVPlanner().predicted_new(observed, ctx.completer), ctx.options, 0.0)
+    pred = np.arange(targets.n_frontier, len(targets.xyz))
+    return targets.xyz[pred], simulated_visibility(side, targets, ctx.intrinsics, pred)[0][0]
+
+
 def test_simulated_capture_sees_the_predicted_surface_that_faces_the_camera():
     """The predicted voxels are blockers too, so each must not hide itself: from a side view, the predicted
     (unobserved) lower half of a sphere is seen where it faces the camera, and nowhere else (on a convex
     surface, facing the eye is exactly being visible)."""
-    from sempnbv_cli.planners.sim import find_targets, simulated_visibility
-
-    sphere = fibonacci_sphere(60000, 0.08)
-    top = top_down_pose(CENTRE, 0.40)[:3, 3]
-    observed = sphere[np.einsum("pj,pj->p", sphere - CENTRE, top - sphere) > 0]   # what the top-down view saw
-    planner = SimNBVPlanner(None, PlannerOptions())
-    ctx = _context(observed, None, completer=FakeCompleter(sphere))
-    targets = find_targets(ctx, planner.predicted_new(observed, ctx.completer), ctx.options, 0.0)
-    assert targets.n_predicted > 1000
-    cands = rich_candidates(CENTRE[None], [0.30])
-    side = int(np.argmin(np.abs(cands.eyes_xyz[:, 2] - CENTRE[2] - 0.05)))   # the lowest ring, 5 cm above the centre
-    pred = np.arange(targets.n_frontier, len(targets.xyz))
-    seen, _ = simulated_visibility(cands.subset(np.arange(len(cands)) == side), targets, ctx.intrinsics, pred)
-    eye, t_xyz = cands.eyes_xyz[side], targets.xyz[pred]
+    side = _side_view()
+    t_xyz, seen = _predicted_seen(side)
+    assert len(t_xyz) > 1000
+    eye = side.eyes_xyz[0]
     outward = (t_xyz - CENTRE) / np.linalg.norm(t_xyz - CENTRE, axis=1, keepdims=True)
     to_eye = (eye - t_xyz) / np.linalg.norm(eye - t_xyz, axis=1, keepdims=True)
     facing = np.einsum("pj,pj->p", outward, to_eye)
-    assert seen[0][facing > 0.7].mean() > 0.9                      # squarely facing: seen
-    assert not seen[0][facing < 0.0].any()                         # the far side: hidden by the near side
+    assert seen[facing > 0.7].mean() > 0.9                      # squarely facing: seen
+    assert not seen[facing < 0.0].any()                         # the far side: hidden by the near side
 
 
 def test_a_neighbours_measured_leaves_hide_what_lies_behind_them():
-    from sempnbv_cli.geometry.voxels import unique_voxel_keys, voxel_centres
-    from sempnbv_cli.planners.sim import find_targets, simulated_visibility
+    from sempnbv_cli.geometry.voxels import OBSTACLE_VOXEL_M, first_per_voxel
 
-    sphere = fibonacci_sphere(60000, 0.08)
-    top = top_down_pose(CENTRE, 0.40)[:3, 3]
-    observed = sphere[np.einsum("pj,pj->p", sphere - CENTRE, top - sphere) > 0]
-    cands = rich_candidates(CENTRE[None], [0.30])
-    side = cands.subset(np.arange(len(cands)) == int(np.argmin(np.abs(cands.eyes_xyz[:, 2] - CENTRE[2] - 0.05))))
-    # a neighbour's leaf, measured on 5 mm voxels, halfway between that camera and the plant
+    side = _side_view()
+    # a neighbour's leaf halfway between that camera and the plant, one point per voxel as fusion hands it over
     eye = side.eyes_xyz[0]
     u, v = np.meshgrid(np.linspace(-0.1, 0.1, 201), np.linspace(-0.1, 0.1, 201))
     normal = (eye - CENTRE) / np.linalg.norm(eye - CENTRE)
     a = np.cross(normal, [0.0, 0.0, 1.0])
     a /= np.linalg.norm(a)
     leaf = 0.5 * (eye + CENTRE) + u.reshape(-1, 1) * a + v.reshape(-1, 1) * np.cross(normal, a)
-    leaf = voxel_centres(unique_voxel_keys(leaf, 0.005), 0.005)     # as the episode hands them over
-    seen = {}
-    for name, neighbours in (("open", None), ("leaf", leaf)):
-        ctx = _context(observed, neighbours, completer=FakeCompleter(sphere))
-        targets = find_targets(ctx, SimNBVPlanner().predicted_new(observed, ctx.completer), ctx.options, 0.0)
-        pred = np.arange(targets.n_frontier, len(targets.xyz))
-        seen[name] = simulated_visibility(side, targets, ctx.intrinsics, pred)[0][0]
-    assert seen["open"].sum() > 500 and not seen["leaf"].any()
+    leaf = leaf[first_per_voxel(leaf, OBSTACLE_VOXEL_M)]
+    assert _predicted_seen(side)[1].sum() > 500
+    assert not _predicted_seen(side, leaf)[1].any()
