@@ -141,7 +141,8 @@ class NBVConfig(_Strict):
     gt_points_per_m2: float = Field(2.0e6, gt=0.0, description="density of the GT surface samples")
     ckpt: str | None = Field(None, description="completion checkpoint; default: the shipped model")
     device: str = Field("cpu", description="torch device of the completion and stereo networks: cpu or cuda")
-    threads: int = Field(1, ge=1, le=64, description="torch threads per worker")
+    threads: int = Field(1, ge=1, le=64, description="CPU threads per worker: the completion model, rendering "
+                         "and the planners' ray casting")
     workers: int = Field(0, ge=0, le=256, description="parallel episodes (0 = all cores)")
     executor: Literal["local", "dask"] = Field(
         "local", description="where the episodes run: local processes, or a Dask cluster (results are identical)")

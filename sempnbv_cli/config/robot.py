@@ -56,7 +56,7 @@ class PlanViewConfig(_Strict):
                           "episode's plant id)")
     ckpt: str | None = Field(None, description="completion checkpoint; default: the shipped model")
     device: str = Field("cpu", description="torch device of the completion network")
-    threads: int = Field(1, ge=1, le=64, description="torch threads")
+    threads: int = Field(1, ge=1, le=64, description="CPU threads: the completion model and the planner's ray casting")
     use_arm: bool = Field(True, description="check reachability and solve IK with the arm model (off: every pose "
                           "is accepted, no joints)")
     on_unreachable: Literal["stay", "raise"] = Field(

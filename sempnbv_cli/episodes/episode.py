@@ -135,24 +135,26 @@ class _Loop:
                            self.poses, self.reach, self.rng_plan, self.cfg.options, self.completer,
                            self.camera.intrinsics, self.obstacles,
                            simulate_capture=self.camera.simulate_capture if needs_gt else None,
-                           true_clearance_m=self.camera.mesh_clearance_m if needs_gt else None)
+                           true_clearance_m=self.camera.mesh_clearance_m if needs_gt else None,
+                           threads=self.cfg.threads)
         return call_planner(self.planner, ctx)
 
 
 def plan_context(planner: Planner, step: int, n_views: int, centre_world: np.ndarray, radius_m: float,
                  observed: LabeledPoints, poses: list[np.ndarray], reach: Any, rng: np.random.Generator,
                  options: Any, completer: Any | None, intrinsics: Any, obstacles: list[np.ndarray],
-                 simulate_capture: Any = None, true_clearance_m: Any = None) -> PlanContext:
+                 simulate_capture: Any = None, true_clearance_m: Any = None, threads: int = 1) -> PlanContext:
     """The PlanContext of view `step`, shared by the episodes and `sempnbv plan-view` (sessions/session.py):
     observed the fused cloud, poses the captured T_world_cam (4,4) so far, obstacles the per-view obstacle
-    points (N,3) m; the completer only for a planner that needs one, the ground-truth probes only given."""
+    points (N,3) m; the completer only for a planner that needs one, the ground-truth probes only given;
+    threads those of the planner's ray casting."""
     return PlanContext(step=step, n_views=n_views, centre_world=np.array(centre_world, np.float64),
                        radius_m=radius_m, observed=observed, captured_T_world_cam=np.stack(poses),
                        is_reachable=reach, rng=rng, options=options,
                        completer=completer if getattr(planner, "needs_completer", False) else None,
                        simulate_capture=simulate_capture, intrinsics=intrinsics,
                        obstacles_xyz=np.vstack(obstacles) if obstacles else np.zeros((0, 3)),
-                       true_clearance_m=true_clearance_m)
+                       true_clearance_m=true_clearance_m, threads=threads)
 
 
 def call_planner(planner: Planner, ctx: PlanContext

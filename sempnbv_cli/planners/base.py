@@ -49,6 +49,9 @@ class PlanContext:
     obstacles_xyz: np.ndarray | None = None
     #: ground truth for the oracle only: camera centres (K,3) → distance (K,) m to the nearest true plant surface.
     true_clearance_m: Callable[[np.ndarray], np.ndarray] | None = None
+    #: CPU threads the planner's ray casting may use (the stage's `threads`: one per worker when episodes run
+    #: side by side, all cores for one robot).
+    threads: int = 1
 
 
 @dataclass

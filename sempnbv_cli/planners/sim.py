@@ -157,7 +157,7 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
     v = options.sim_voxel_m
     obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
     occ_keys, occ_sem = voxel_labels(voxel_keys(obs, v), ctx.observed.semantic)
-    omap = OccupancyMap(obs, v, occupied_keys=occ_keys)
+    omap = OccupancyMap(obs, v, occupied_keys=occ_keys, threads=ctx.threads)
     cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)[:, :3, 3]
     frontier = omap.centres_m((free_space or FreeSpace()).frontier(omap, cams))
     pred = predicted_missing(pn_xyz, obs, omap, cams, options.sim_predicted_voxel_m)
@@ -184,10 +184,12 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
         # normals only of the occupied voxels that some target is nearest to
         used, back = np.unique(nearest, return_inverse=True)
         normals = voxel_normals(occ_xyz, used, occ_tree)[back]
-    blockers = (omap, OccupancyMap(None, v, occupied_keys=new_blockers)) if len(new_blockers) else (omap,)
+    blockers = ((omap, OccupancyMap(None, v, occupied_keys=new_blockers, threads=ctx.threads))
+                if len(new_blockers) else (omap,))
     if ctx.obstacles_xyz is not None and len(ctx.obstacles_xyz):
         # the neighbours' leaves hide the target as they will in the image (their points come one per voxel)
-        blockers += (OccupancyMap(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3), OBSTACLE_VOXEL_M),)
+        blockers += (OccupancyMap(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3), OBSTACLE_VOXEL_M,
+                                  threads=ctx.threads),)
     return Targets(xyz, weight, normals, tolerance, omap, blockers, pred, len(frontier), len(pred))
 
 
@@ -199,9 +201,13 @@ def subsample(n: int, m: int) -> np.ndarray:
 def ranked_gains(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, options: PlannerOptions
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Candidates best first (K,) int and their gains (K,): every candidate scored on `SIM_COARSE_TARGETS`
-    targets, then the best `SIM_REFINED` again on up to `sim_max_targets` (their order comes first)."""
-    coarse = simulated_gain(cands, targets, intr, min(SIM_COARSE_TARGETS, options.sim_max_targets))
+    targets, then the best `SIM_REFINED` again on up to `sim_max_targets` (their order comes first; no second
+    pass when the first scored every target)."""
+    n_coarse = min(SIM_COARSE_TARGETS, options.sim_max_targets)
+    coarse = simulated_gain(cands, targets, intr, n_coarse)
     order = np.argsort(-coarse, kind="stable")
+    if len(targets.xyz) <= n_coarse:             # the coarse pass scored every target: nothing to refine
+        return order, coarse
     top = order[:SIM_REFINED]
     fine = simulated_gain(cands.subset(np.isin(np.arange(len(cands)), top)), targets, intr, options.sim_max_targets)
     gain = coarse.copy()

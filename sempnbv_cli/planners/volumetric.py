@@ -31,7 +31,8 @@ from sempnbv_cli.planners.even import paper_grid_poses
 MAX_IG_PROBES = 8000
 #: A hit closer than (distance to the voxel centre − this × voxel) means the voxel is hidden.
 HIT_TOLERANCE_VOXELS = 0.05
-#: Embree threads per query: one, as an episode gets one core (the runner's workers run episodes side by side).
+#: Embree threads per query by default: one, as an episode gets one core (the runner's workers run episodes side
+#: by side); planners pass `PlanContext.threads`.
 RAY_THREADS = 1
 
 _NEIGHBOURS_6 = np.array([(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)], dtype=np.int64)
@@ -46,10 +47,12 @@ _FACE_NORMALS = np.array([(-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -
 class OccupancyMap:
     """Occupied voxels (world-anchored indices) as a ray-castable cube mesh, and free/unknown queries."""
 
-    def __init__(self, observed_xyz: np.ndarray, voxel_m: float, occupied_keys: np.ndarray | None = None) -> None:
+    def __init__(self, observed_xyz: np.ndarray, voxel_m: float, occupied_keys: np.ndarray | None = None,
+                 threads: int = RAY_THREADS) -> None:
         """The map of the voxels holding observed points (N,3) m, or of `occupied_keys` (K,) sorted unique packed
-        keys when given (then `observed_xyz` is ignored)."""
+        keys when given (then `observed_xyz` is ignored); its ray queries use `threads` Embree threads."""
         self.voxel_m = float(voxel_m)
+        self.threads = int(threads)
         if occupied_keys is None:
             occupied_keys = np.unique(pack_voxel_indices(voxel_indices(observed_xyz, voxel_m)))
         #: occupied voxel keys (K,) int64 sorted unique, and their indices (K,3) int64
@@ -103,7 +106,7 @@ class OccupancyMap:
         # cheaper than the closest hit
         short = np.maximum(dist - tol, 0.0) / np.maximum(dist, 1e-12)
         rays = np.concatenate([eyes - self._anchor_m, d * short[:, None]], axis=1).astype(np.float32)
-        hit = self._scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=1.0, nthreads=RAY_THREADS)
+        hit = self._scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=1.0, nthreads=self.threads)
         return ~hit.numpy().astype(bool)
 
 
@@ -124,11 +127,11 @@ def _subsample(n: int, m: int) -> np.ndarray:
 
 
 def information_gain(observed_xyz: np.ndarray, camera_xyz: np.ndarray, candidate_xyz: np.ndarray, voxel_m: float,
-                     max_probes: int = MAX_IG_PROBES) -> tuple[np.ndarray, dict]:
+                     max_probes: int = MAX_IG_PROBES, threads: int = RAY_THREADS) -> tuple[np.ndarray, dict]:
     """Rear-side-voxel gain (K,) int64 of candidate cameras (K,3) m, given the observed cloud (N,3) m captured
     from cameras (C,3) m; plus map statistics. With more than `max_probes` rear-side voxels, an even subsample
-    is probed and the counts are scaled back to the full set."""
-    omap = OccupancyMap(np.asarray(observed_xyz, float).reshape(-1, 3), voxel_m)
+    is probed and the counts are scaled back to the full set. `threads`: Embree threads."""
+    omap = OccupancyMap(np.asarray(observed_xyz, float).reshape(-1, 3), voxel_m, threads=threads)
     shell = omap.shell_ijk()
     rear = rear_side_voxels(omap, camera_xyz, shell)
     probe = rear[_subsample(len(rear), max_probes)]
@@ -160,7 +163,8 @@ class VolumetricPlanner:
         xyz = np.asarray(ctx.observed.xyz, float).reshape(-1, 3)
         info: dict = {"voxel_m": self.options.volumetric_voxel_m}
         cams = np.asarray(ctx.captured_T_world_cam, float).reshape(-1, 4, 4)[:, :3, 3]
-        ig, stats = information_gain(xyz, cams, poses[:, :3, 3], self.options.volumetric_voxel_m, self.max_probes)
+        ig, stats = information_gain(xyz, cams, poses[:, :3, 3], self.options.volumetric_voxel_m, self.max_probes,
+                                     ctx.threads)
         info |= stats
         t2 = time.perf_counter()
         order = np.argsort(-ig, kind="stable")              # ties → lower grid index

@@ -441,7 +441,8 @@ class Session:
                 rng = self._planner_rng(cfg, planner.name, step)
                 ctx = plan_context(planner, step, n_views, centre, cfg.radius_m, self.cloud().points(), poses,
                                    reach, rng, cfg.options, completer or plan_completer(planner, cfg),
-                                   self._intrinsics(), (self._state or self._load_state()).obstacles)
+                                   self._intrinsics(), (self._state or self._load_state()).obstacles,
+                                   threads=cfg.threads)
                 T, plan_s, timings, info, predicted = call_planner(planner, ctx)
                 rng_state = rng.bit_generator.state
             view = self._view(cfg, planner.name, step, centre, T, arm, reach, poses, plan_s, timings, info,

@@ -89,6 +89,14 @@ def test_no_plan_and_unreachable_plans_leave_the_camera_in_place():
     assert r_off[1]["moved"] and not r_off[1]["reachable"] and r_off[1]["cam_z"] < r_off[0]["cam_z"]
 
 
+def test_the_planner_gets_the_stage_threads_for_its_ray_casting():
+    cfg = tiny_config(threads=2)
+    geom, camera, gt, vis = _setup(cfg)
+    planner = ScriptedPlanner([vis.poses[7], vis.poses[33]])
+    _run(cfg, geom, camera, gt, vis, planner)
+    assert [ctx.threads for ctx in planner.contexts] == [2, 2]
+
+
 def test_system_time_is_the_calibrated_model_of_the_plans_and_moves():
     cfg = tiny_config()
     geom, camera, gt, vis = _setup(cfg)

@@ -53,6 +53,8 @@ def test_ray_casting_on_boundary_faces_matches_a_slab_test_on_every_cube():
     expected = _brute_force_reaches(ijk, V, eyes, targets, 0.05 * V)
     np.testing.assert_array_equal(omap.reaches_pairs(eyes, targets), expected)
     assert 0.1 < expected.mean() < 0.9
+    # several Embree threads answer the same
+    np.testing.assert_array_equal(OccupancyMap((ijk + 0.5) * V, V, threads=2).reaches_pairs(eyes, targets), expected)
 
 
 def test_rear_side_of_an_observed_wall():
