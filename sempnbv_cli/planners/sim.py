@@ -3,9 +3,9 @@
 Per call (docs/planners.md, "SimNBV"):
 1. What is missing. An occupancy map of the observed cloud on `sim_voxel_m` voxels (the volumetric planner's
    map, `planners.volumetric.OccupancyMap`) gives the unknown frontier: voxels next to the observed surface
-   that no captured ray reached. Completion (model, truth or none) adds the predicted-new points P_n whose
-   voxels are neither observed nor seen free. Together they are the targets, each labelled with the organ of
-   its nearest observed point.
+   that no captured image saw past (inside the image, the ray reaching them). Completion (model, truth or
+   none) adds the predicted-new points P_n whose voxels are neither observed nor seen free. Together they are
+   the targets, each labelled with the organ of its nearest observed point.
 2. Candidates. Every direction of the 5 × 16 grid and the top-down view, at every radius of
    `candidate_radii_m`, looking at the plant point (`planners.candidates.rich_candidates`). A pose is
    admissible when the camera is above the pot and keeps `clearance_m` from every observed and predicted
@@ -103,30 +103,46 @@ def voxel_normals(centres_xyz: np.ndarray, at: np.ndarray | None = None, tree: c
     return vecs[:, :, 0]
 
 
+def seen_free(omap: OccupancyMap, T_world_cams: np.ndarray, intr: CameraIntrinsics, xyz: np.ndarray) -> np.ndarray:
+    """(N,) bool: did a captured camera (C,4,4) measure past point xyz (N,3) m, i.e. see it inside its image and
+    depth range with a ray that reaches it before any occupied voxel of `omap`? A point outside every image was
+    never looked at, whatever lies on the line to the camera."""
+    T = np.asarray(T_world_cams, np.float64).reshape(-1, 4, 4)
+    xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
+    free = np.zeros(len(xyz), bool)
+    if len(T) == 0 or len(xyz) == 0:
+        return free
+    pix, _ = pixel_indices_batch(xyz, intr.K, T, intr.width_px, intr.height_px, NEAR_M, FAR_M)
+    c, n = np.nonzero(pix >= 0)
+    free[n[omap.reaches_pairs(T[c, :3, 3], xyz[n])]] = True
+    return free
+
+
 class FreeSpace:
-    """The shell voxels that a captured camera's ray has reached (seen free), kept over an episode's calls so
-    that each call casts rays only for new shell voxels and from new cameras. Free space is taken as
-    monotone: a voxel once seen free stays free (a later observation behind it does not undo the ray)."""
+    """The shell voxels that a captured camera has seen free (`seen_free`), kept over an episode's calls so that
+    each call tests only new shell voxels and new cameras. Free space is taken as monotone: a voxel once seen
+    free stays free (a later observation behind it does not undo the ray)."""
 
     def __init__(self) -> None:
         self.free_keys = np.zeros(0, np.int64)
         self.tested_keys = np.zeros(0, np.int64)
         self.n_cameras = 0
 
-    def frontier(self, omap: OccupancyMap, cams_xyz: np.ndarray) -> np.ndarray:
-        """Unknown shell voxels (R,3) int64 of `omap` given every captured camera (C,3) m (cams only grow)."""
+    def frontier(self, omap: OccupancyMap, T_world_cams: np.ndarray, intr: CameraIntrinsics) -> np.ndarray:
+        """Unknown shell voxels (R,3) int64 of `omap` given every captured camera (C,4,4) (cameras only grow)."""
+        T = np.asarray(T_world_cams, np.float64).reshape(-1, 4, 4)
         shell = omap.shell_ijk()
         keys = pack_voxel_indices(shell)
         open_ = ~np.isin(keys, self.free_keys, assume_unique=True)
         old = open_ & np.isin(keys, self.tested_keys, assume_unique=True)
         new = open_ & ~old
         free = np.zeros(len(keys), bool)
-        if len(cams_xyz) > self.n_cameras and old.any():
-            free[old] = omap.reaches(cams_xyz[self.n_cameras:], omap.centres_m(shell[old])).any(axis=0)
-        if new.any() and len(cams_xyz):
-            free[new] = omap.reaches(cams_xyz, omap.centres_m(shell[new])).any(axis=0)
+        if len(T) > self.n_cameras and old.any():
+            free[old] = seen_free(omap, T[self.n_cameras:], intr, omap.centres_m(shell[old]))
+        if new.any():
+            free[new] = seen_free(omap, T, intr, omap.centres_m(shell[new]))
         self.free_keys = np.union1d(self.free_keys, keys[free])
-        self.tested_keys, self.n_cameras = keys, len(cams_xyz)
+        self.tested_keys, self.n_cameras = keys, len(T)
         return shell[open_ & ~free]
 
 
@@ -136,18 +152,16 @@ def voxel_labels(keys: np.ndarray, semantic: np.ndarray) -> tuple[np.ndarray, np
     return occupied, majority_per_group(inv, np.asarray(semantic, np.int64).reshape(-1), len(occupied))
 
 
-def predicted_missing(pn_xyz: np.ndarray, observed_xyz: np.ndarray, omap: OccupancyMap, cams_xyz: np.ndarray,
-                      voxel_m: float) -> np.ndarray:
-    """Centres (P,3) m of the `voxel_m` voxels of P_n (N,3) m that hold no observed point and that no ray of a
-    captured camera (C,3) m went through (predicted surface that the captures contradict is dropped)."""
+def predicted_missing(pn_xyz: np.ndarray, observed_xyz: np.ndarray, omap: OccupancyMap, T_world_cams: np.ndarray,
+                      intr: CameraIntrinsics, voxel_m: float) -> np.ndarray:
+    """Centres (P,3) m of the `voxel_m` voxels of P_n (N,3) m that hold no observed point and that no captured
+    camera (C,4,4) has seen free (`seen_free`: predicted surface that the captures contradict is dropped)."""
     if len(pn_xyz) == 0:
         return np.zeros((0, 3))
     keys = unique_voxel_keys(pn_xyz, voxel_m)
     keys = keys[~np.isin(keys, unique_voxel_keys(observed_xyz, voxel_m), assume_unique=True)]
     xyz = voxel_centres(keys, voxel_m)
-    if len(xyz) and len(cams_xyz):
-        xyz = xyz[~omap.reaches(cams_xyz, xyz).any(axis=0)]
-    return xyz
+    return xyz[~seen_free(omap, T_world_cams, intr, xyz)]
 
 
 def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, organ_exponent: float,
@@ -158,9 +172,9 @@ def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, 
     obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
     occ_keys, occ_sem = voxel_labels(voxel_keys(obs, v), ctx.observed.semantic)
     omap = OccupancyMap(obs, v, occupied_keys=occ_keys, threads=ctx.threads)
-    cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)[:, :3, 3]
-    frontier = omap.centres_m((free_space or FreeSpace()).frontier(omap, cams))
-    pred = predicted_missing(pn_xyz, obs, omap, cams, options.sim_predicted_voxel_m)
+    cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)
+    frontier = omap.centres_m((free_space or FreeSpace()).frontier(omap, cams, ctx.intrinsics))
+    pred = predicted_missing(pn_xyz, obs, omap, cams, ctx.intrinsics, options.sim_predicted_voxel_m)
     pred_map_keys = voxel_keys(pred, v)             # (P,) the map voxel of each predicted-missing voxel
     inside = np.isin(pred_map_keys, occ_keys)
     new_blockers = np.unique(pred_map_keys[~inside])

@@ -5,6 +5,7 @@ import pytest
 
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.types import LabeledPoints
+from sempnbv_cli.geometry.voxels import pack_voxel_indices
 from sempnbv_cli.planners.base import PlanContext
 from sempnbv_cli.planners.candidates import (
     RichCandidates,
@@ -166,19 +167,59 @@ def test_rich_oracle_scores_only_poses_clear_of_the_true_plant():
     assert clearance(res.T_world_cam[:3, 3][None])[0] >= 0.03
 
 
-def test_incremental_free_space_matches_the_volumetric_carving():
+def _brute_force_seen_free(omap, T_world_cams, intr, xyz):
+    """Free when some camera has the point inside its image (projected through the inverse pose, one camera and
+    one point at a time) and its ray reaches the point."""
+    free = np.zeros(len(xyz), bool)
+    for T in T_world_cams:
+        for i, x in enumerate(xyz):
+            c = T[:3, :3].T @ (x - T[:3, 3])
+            u, v = intr.fx * c[0] / c[2] + intr.cx, intr.fy * c[1] / c[2] + intr.cy
+            inside = 0.05 < c[2] < 1.5 and 0 <= u < intr.width_px and 0 <= v < intr.height_px
+            free[i] |= inside and bool(omap.reaches(T[:3, 3], x)[0, 0])
+    return free
+
+
+def test_incremental_free_space_is_what_some_image_saw_past():
     from sempnbv_cli.planners.sim import FreeSpace
-    from sempnbv_cli.planners.volumetric import OccupancyMap, rear_side_voxels
+    from sempnbv_cli.planners.volumetric import OccupancyMap
+    from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
+    from sempnbv_cli.sensors.poses import look_at
 
     sphere = fibonacci_sphere(3000, 0.08)
     omap = OccupancyMap(sphere[sphere[:, 2] > CENTRE[2] - 0.03], 0.004)
-    cams = np.array([CENTRE + [0, 0, 0.4], CENTRE + [0.4, 0, 0.05], CENTRE + [0, -0.4, 0.0]])
+    # a narrow camera (about 20° wide) close by sees only part of the sphere
+    intr = CameraIntrinsics(64, 48, 180.0, 180.0, 32.0, 24.0)
+    eyes = [CENTRE + [0, 0.001, 0.25], CENTRE + [0.25, 0, 0.05], CENTRE + [0, -0.25, 0.0]]
+    cams = np.stack([look_at(e, CENTRE) for e in eyes])
+    shell = omap.shell_ijk()
+    centres = omap.centres_m(shell)
     memo = FreeSpace()
-    first = memo.frontier(omap, cams[:1])
-    np.testing.assert_array_equal(first, rear_side_voxels(omap, cams[:1]))
-    both = memo.frontier(omap, cams)          # the old shell only against the new cameras
-    np.testing.assert_array_equal(both, rear_side_voxels(omap, cams))
+    first = memo.frontier(omap, cams[:1], intr)
+    np.testing.assert_array_equal(first, shell[~_brute_force_seen_free(omap, cams[:1], intr, centres)])
+    both = memo.frontier(omap, cams, intr)          # the old shell only against the new cameras
+    np.testing.assert_array_equal(both, shell[~_brute_force_seen_free(omap, cams, intr, centres)])
     assert len(both) < len(first)
+    # a shell voxel with a clear line to a camera but outside every image was never seen: still unknown
+    clear = omap.reaches(cams[:, :3, 3], centres).any(axis=0)
+    unknown = np.isin(pack_voxel_indices(shell), pack_voxel_indices(both))
+    assert (clear & unknown).sum() > 50
+
+
+def test_predicted_surface_is_dropped_only_where_an_image_saw_past_it():
+    from sempnbv_cli.planners.sim import predicted_missing
+    from sempnbv_cli.planners.volumetric import OccupancyMap
+    from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
+    from sempnbv_cli.sensors.poses import look_at
+
+    observed = CENTRE + np.array([[0.0, 0.0, -0.05]])
+    omap = OccupancyMap(observed, 0.004)
+    intr = CameraIntrinsics(64, 48, 180.0, 180.0, 32.0, 24.0)     # about 20° wide
+    cam = look_at(CENTRE + [0, 0.001, 0.25], CENTRE)[None]
+    in_view, off_view = CENTRE + [0.01, 0.0, 0.0], CENTRE + [0.15, 0.0, 0.0]
+    kept = predicted_missing(np.array([in_view, off_view]), observed, omap, cam, intr, 0.002)
+    # the point in the image with a clear ray was measured as empty; the one outside the image was never seen
+    assert len(kept) == 1 and np.linalg.norm(kept[0] - off_view) < 0.002
 
 
 def test_rich_candidates_at_the_grid_radius_are_the_grid_poses_bit_for_bit():
