@@ -14,11 +14,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import platform  # noqa: E402
 import resource  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+from results_io import write_result  # noqa: E402
 
 from sempnbv_cli.config import DatasetConfig, ScenesConfig, load_stage_config  # noqa: E402
 from sempnbv_cli.datasets.build import scene_shards  # noqa: E402
@@ -57,9 +58,7 @@ def main() -> None:
         "load_avg_1min_before": load_before, "cpu_count": os.cpu_count(),
         "machine": platform.processor() or platform.machine(),
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    write_result(args.out, result)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
@@ -30,6 +29,7 @@ import numpy as np  # noqa: E402
 import open3d as o3d  # noqa: E402
 import scipy  # noqa: E402
 import torch  # noqa: E402
+from results_io import write_result  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
 from sempnbv_cli.config.nbv import PlannerOptions  # noqa: E402
@@ -229,8 +229,7 @@ def main() -> None:
         "cpu_count": os.cpu_count(), "open3d": o3d.__version__, "scipy": scipy.__version__,
         "machine": platform.processor() or platform.machine(),
     })
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    write_result(args.out, result)
     print(f"wrote {args.out}")
 
 

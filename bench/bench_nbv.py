@@ -25,6 +25,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from results_io import write_result  # noqa: E402
 
 from sempnbv_cli.config.loader import load_stage_config  # noqa: E402
 from sempnbv_cli.config.nbv import NBVConfig  # noqa: E402
@@ -129,9 +130,7 @@ def main() -> None:
         "plants": per_plant,
     }
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps({k: v for k, v in result.items() if k != "plants"}, indent=2))
+    write_result(out, result, summary={k: v for k, v in result.items() if k != "plants"})
     tmp.cleanup()
 
 

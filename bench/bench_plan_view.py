@@ -16,7 +16,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import platform  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -26,6 +25,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
+from results_io import write_result  # noqa: E402
 
 from sempnbv_cli.config.loader import load_stage_config  # noqa: E402
 from sempnbv_cli.config.nbv import NBVConfig  # noqa: E402
@@ -94,8 +94,7 @@ def main() -> None:
             results["planners"][spec] = {"api": _stats_s(api), "cold_process": _stats_s(cold),
                                          "planner_plan_s": view.plan_s, "moved": view.moved}
             print(f"{spec:10s} in-API {np.median(api) * 1e3:8.1f} ms   cold process {np.median(cold):6.2f} s")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    write_result(args.out, results)
     print(f"→ {args.out}")
 
 

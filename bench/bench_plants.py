@@ -7,7 +7,6 @@ Usage: python bench/bench_plants.py [--out bench/results/plants.json] [--variant
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -15,6 +14,8 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from results_io import write_result  # noqa: E402
 
 from sempnbv_cli import __version__  # noqa: E402
 from sempnbv_cli.plants.library import SPECIES, generate_plant  # noqa: E402
@@ -48,8 +49,7 @@ def main() -> None:
         "max_seconds": worst, "mean_seconds": round(sum(r["seconds"] for r in rows) / len(rows), 4),
         "meets_target": worst <= TARGET_S, "rows": rows,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    write_result(args.out, result)
     print(f"max {worst:.3f} s per plant (target ≤ {TARGET_S} s) → {args.out}")
 
 

@@ -18,12 +18,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from results_io import write_result  # noqa: E402
 
 from sempnbv_cli.geometry import farthest_point_sampling, sample_surface  # noqa: E402
 from sempnbv_cli.render import RaycastRenderer  # noqa: E402
@@ -120,9 +120,7 @@ def main() -> None:
         "numpy": np.__version__,
     }
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    write_result(out, result)
 
 
 if __name__ == "__main__":

@@ -16,12 +16,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from results_io import write_result  # noqa: E402
 
 from sempnbv_cli.config.nbv import ArmConfig  # noqa: E402
 from sempnbv_cli.robot.arm import ArmModel  # noqa: E402
@@ -100,9 +100,7 @@ def main() -> None:
         "fit_to_paper": fits,
     }
     path = Path(__file__).parent / "results" / "robot.json"
-    path.parent.mkdir(exist_ok=True)
-    path.write_text(json.dumps(out, indent=2))
-    print(json.dumps(out, indent=2))
+    write_result(path, out)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,8 @@ import os
 import platform
 from pathlib import Path
 
+from sempnbv_cli.io.atomic import write_json
+
 
 def machine_fields(load_before: float) -> dict:
     """The 1-minute load average before (given) and after the run, the CPU count, torch and the processor."""
@@ -17,8 +19,8 @@ def machine_fields(load_before: float) -> dict:
             "machine": platform.processor() or platform.machine()}
 
 
-def write_result(path: Path, result: dict) -> None:
-    """Write the result as indented JSON (creating the folder) and print it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+def write_result(path: Path, result: dict | list, summary: dict | None = None) -> None:
+    """Write the result as indented JSON (temp file, then rename: a killed run never leaves half a file) and
+    print it, or only `summary` when given."""
+    write_json(path, result)
+    print(json.dumps(result if summary is None else summary, indent=2))
