@@ -169,15 +169,17 @@ def test_rich_oracle_scores_only_poses_clear_of_the_true_plant():
 
 def _brute_force_seen_free(omap, T_world_cams, intr, xyz):
     """Free when some camera has the point inside its image (projected through the inverse pose, one camera and
-    one point at a time) and its ray reaches the point."""
-    free = np.zeros(len(xyz), bool)
+    one point at a time) and its ray reaches the point; and which points project within 0.01 px of an image
+    border (float32 and float64 projections may disagree there)."""
+    free, border = np.zeros(len(xyz), bool), np.zeros(len(xyz), bool)
     for T in T_world_cams:
         for i, x in enumerate(xyz):
             c = T[:3, :3].T @ (x - T[:3, 3])
             u, v = intr.fx * c[0] / c[2] + intr.cx, intr.fy * c[1] / c[2] + intr.cy
             inside = 0.05 < c[2] < 1.5 and 0 <= u < intr.width_px and 0 <= v < intr.height_px
             free[i] |= inside and bool(omap.reaches(T[:3, 3], x)[0, 0])
-    return free
+            border[i] |= min(abs(u), abs(u - intr.width_px), abs(v), abs(v - intr.height_px)) < 0.01
+    return free, border
 
 
 def test_incremental_free_space_is_what_some_image_saw_past():
@@ -195,14 +197,16 @@ def test_incremental_free_space_is_what_some_image_saw_past():
     shell = omap.shell_ijk()
     centres = omap.centres_m(shell)
     memo = FreeSpace()
-    first = memo.frontier(omap, cams[:1], intr)
-    np.testing.assert_array_equal(first, shell[~_brute_force_seen_free(omap, cams[:1], intr, centres)])
-    both = memo.frontier(omap, cams, intr)          # the old shell only against the new cameras
-    np.testing.assert_array_equal(both, shell[~_brute_force_seen_free(omap, cams, intr, centres)])
-    assert len(both) < len(first)
+    n_unknown = []
+    for n_cams in (1, 3):                            # the second call: the old shell only against the new cameras
+        unknown = np.isin(pack_voxel_indices(shell), pack_voxel_indices(memo.frontier(omap, cams[:n_cams], intr)))
+        free, border = _brute_force_seen_free(omap, cams[:n_cams], intr, centres)
+        np.testing.assert_array_equal(unknown[~border], ~free[~border])
+        assert free.any() and (~free).any() and border.sum() < 10
+        n_unknown.append(unknown.sum())
+    assert n_unknown[1] < n_unknown[0]
     # a shell voxel with a clear line to a camera but outside every image was never seen: still unknown
     clear = omap.reaches(cams[:, :3, 3], centres).any(axis=0)
-    unknown = np.isin(pack_voxel_indices(shell), pack_voxel_indices(both))
     assert (clear & unknown).sum() > 50
 
 
