@@ -1,8 +1,9 @@
 """Benchmark of NBV episodes: per-view planning time per planner and full episode time per plant.
 
 For each plant of the built-in test scene (seed 0) it times the per-(plant, seed) set-up (scene build, ground-
-truth samples, the 81 candidate renders of the visibility pass), then one episode per planner on one core:
-planning time of every view after the first (median per planner, over all plants), and the episode's wall time.
+truth samples, the 81 candidate renders of the visibility pass), then one episode per planner on `--threads`
+threads (default 1: one core, as the runner's workers): planning time of every view after the first (median per
+planner, over all plants), and the episode's wall time.
 Planners that need the completion model run only with a checkpoint: --ckpt, the shipped model if present, or
 --random-ckpt (a random-init tiny model, fine for timing, not for coverage). Writes bench/results/nbv.json.
 
@@ -13,7 +14,8 @@ from __future__ import annotations
 
 import os
 
-# one core per episode, as in the runner's workers (set before numpy / torch are imported)
+# single-threaded BLAS, as in the runner's workers (its small products are faster so; set before numpy / torch
+# are imported); --threads sets torch, rendering and the planners' ray casting
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
@@ -63,6 +65,8 @@ def main() -> None:
     ap.add_argument("--random-ckpt", action="store_true", help="time pred/whole/semp with a random-init model")
     ap.add_argument("--no-visibility", action="store_true", help="skip the 81-render visibility pass (planning "
                     "times are unchanged; coverage_visible and the visibility time are then not measured)")
+    ap.add_argument("--threads", type=int, default=1, help="CPU threads of each episode: the completion model, "
+                    "rendering and the planners' ray casting (default 1, as the runner's workers)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "nbv.json"))
     args = ap.parse_args()
 
@@ -72,7 +76,7 @@ def main() -> None:
         ckpt = random_tiny_checkpoint(Path(tmp.name))
     species = [s for s in args.species.split(",") if s]
     cfg = load_stage_config(NBVConfig, "nbv", Path(args.config), [], {
-        "planners": args.planners.split(","), "species": species, "seeds": 1,
+        "planners": args.planners.split(","), "species": species, "seeds": 1, "threads": args.threads,
         "ckpt": None if ckpt is None else str(ckpt)})
     planners = resolve_planners(cfg)
     skipped = [p.label for p in planners if p.needs_completer and ckpt is None]
@@ -112,10 +116,10 @@ def main() -> None:
         per_plant.append(row)
         print(json.dumps(row), flush=True)
     result = {
-        "benchmark": "nbv episodes (one core per episode)",
+        "benchmark": f"nbv episodes ({cfg.threads} thread(s) per episode)",
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "load_1min_before": load_before,
                     "load_1min_after": round(os.getloadavg()[0], 2)},
-        "config": {"file": args.config, "width_px": cfg.width_px, "height_px": cfg.height_px,
+        "config": {"file": args.config, "width_px": cfg.width_px, "height_px": cfg.height_px, "threads": cfg.threads,
                    "gt_points_per_m2": cfg.gt_points_per_m2, "radius_search": cfg.options.radius_search,
                    "checkpoint": None if ckpt is None else ("random-init tiny (timing only)" if args.random_ckpt
                                                             and not args.ckpt else str(ckpt))},
