@@ -103,19 +103,33 @@ def voxel_normals(centres_xyz: np.ndarray, at: np.ndarray | None = None, tree: c
     return vecs[:, :, 0]
 
 
+def image_visibility(T_world_cams: np.ndarray, intr: CameraIntrinsics, xyz: np.ndarray,
+                     blockers: tuple[OccupancyMap, ...], tolerance_m: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Which points xyz (N,3) m each camera (C,4,4) sees, (C,N) bool: inside its image and the depth range, and no
+    voxel of any `blockers` map on the ray up to `tolerance_m` (N,) m short of the point (None: each map's
+    default); and their depths (C,N) float32 m. Each map casts only the rays the maps before it let through.
+    The carving (`seen_free`) and the simulated capture (`simulated_visibility`) share it."""
+    T = np.asarray(T_world_cams, np.float64).reshape(-1, 4, 4)
+    pix, depth = pixel_indices_batch(xyz, intr.K, T, intr.width_px, intr.height_px, NEAR_M, FAR_M)
+    seen = pix >= 0
+    c, n = np.nonzero(seen)
+    for blocker in blockers:
+        reached = blocker.reaches_pairs(T[c, :3, 3], xyz[n], None if tolerance_m is None else tolerance_m[n])
+        seen[c[~reached], n[~reached]] = False
+        c, n = c[reached], n[reached]
+    return seen, depth
+
+
 def seen_free(omap: OccupancyMap, T_world_cams: np.ndarray, intr: CameraIntrinsics, xyz: np.ndarray) -> np.ndarray:
     """(N,) bool: did a captured camera (C,4,4) measure past point xyz (N,3) m, i.e. see it inside its image and
     depth range with a ray that reaches it before any occupied voxel of `omap`? A point outside every image was
     never looked at, whatever lies on the line to the camera."""
     T = np.asarray(T_world_cams, np.float64).reshape(-1, 4, 4)
     xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
-    free = np.zeros(len(xyz), bool)
     if len(T) == 0 or len(xyz) == 0:
-        return free
-    pix, _ = pixel_indices_batch(xyz, intr.K, T, intr.width_px, intr.height_px, NEAR_M, FAR_M)
-    c, n = np.nonzero(pix >= 0)
-    free[n[omap.reaches_pairs(T[c, :3, 3], xyz[n])]] = True
-    return free
+        return np.zeros(len(xyz), bool)
+    return image_visibility(T, intr, xyz, (omap,))[0].any(axis=0)
 
 
 class FreeSpace:
@@ -231,18 +245,9 @@ def ranked_gains(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics
 
 def simulated_visibility(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, pick: np.ndarray
                          ) -> tuple[np.ndarray, np.ndarray]:
-    """Which of the targets `pick` (P,) int each candidate's simulated capture sees, (K,P) bool (inside the
-    image and the depth range, no voxel of `targets.blockers` on the way up to the target's tolerance), and
-    their depths (K,P) float32 m."""
-    t_xyz, t_tol = targets.xyz[pick], targets.tolerance_m[pick]
-    pix, depth = pixel_indices_batch(t_xyz, intr.K, cands.T_world_cam, intr.width_px, intr.height_px, NEAR_M, FAR_M)
-    seen = pix >= 0
-    c, t = np.nonzero(seen)
-    for blocker in targets.blockers:            # each map casts only the rays that the ones before let through
-        reached = blocker.reaches_pairs(cands.eyes_xyz[c], t_xyz[t], t_tol[t])
-        seen[c[~reached], t[~reached]] = False
-        c, t = c[reached], t[reached]
-    return seen, depth
+    """Which of the targets `pick` (P,) int each candidate's simulated capture sees, (K,P) bool (`image_visibility`
+    through `targets.blockers`, up to each target's tolerance), and their depths (K,P) float32 m."""
+    return image_visibility(cands.T_world_cam, intr, targets.xyz[pick], targets.blockers, targets.tolerance_m[pick])
 
 
 def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, max_targets: int
