@@ -229,7 +229,7 @@ def main() -> None:
         "cpu_count": os.cpu_count(), "open3d": o3d.__version__, "scipy": scipy.__version__,
         "machine": platform.processor() or platform.machine(),
     })
-    write_result(args.out, result)
+    write_result(args.out, result, echo=False)
     print(f"wrote {args.out}")
 
 

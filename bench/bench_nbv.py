@@ -134,7 +134,8 @@ def main() -> None:
         "plants": per_plant,
     }
     out = Path(args.out)
-    write_result(out, result, summary={k: v for k, v in result.items() if k != "plants"})
+    write_result(out, result, echo=False)
+    print(json.dumps({k: v for k, v in result.items() if k != "plants"}, indent=2))
     tmp.cleanup()
 
 

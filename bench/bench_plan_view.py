@@ -94,7 +94,7 @@ def main() -> None:
             results["planners"][spec] = {"api": _stats_s(api), "cold_process": _stats_s(cold),
                                          "planner_plan_s": view.plan_s, "moved": view.moved}
             print(f"{spec:10s} in-API {np.median(api) * 1e3:8.1f} ms   cold process {np.median(cold):6.2f} s")
-    write_result(args.out, results)
+    write_result(args.out, results, echo=False)
     print(f"→ {args.out}")
 
 

@@ -49,7 +49,7 @@ def main() -> None:
         "max_seconds": worst, "mean_seconds": round(sum(r["seconds"] for r in rows) / len(rows), 4),
         "meets_target": worst <= TARGET_S, "rows": rows,
     }
-    write_result(args.out, result)
+    write_result(args.out, result, echo=False)
     print(f"max {worst:.3f} s per plant (target ≤ {TARGET_S} s) → {args.out}")
 
 

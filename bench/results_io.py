@@ -19,8 +19,9 @@ def machine_fields(load_before: float) -> dict:
             "machine": platform.processor() or platform.machine()}
 
 
-def write_result(path: Path, result: dict | list, summary: dict | None = None) -> None:
-    """Write the result as indented JSON (temp file, then rename: a killed run never leaves half a file) and
-    print it, or only `summary` when given."""
+def write_result(path: Path, result: dict | list, echo: bool = True) -> None:
+    """Write the result as indented JSON (temp file, then rename: a killed run never leaves half a file) and,
+    with `echo`, print it."""
     write_json(path, result)
-    print(json.dumps(result if summary is None else summary, indent=2))
+    if echo:
+        print(json.dumps(result, indent=2))
