@@ -12,9 +12,10 @@ Per call (docs/planners.md, "SimNBV"):
    point and from the neighbours' observed points, and (checked in rank order) the arm reaches it.
 3. Simulated capture. Each target is projected into each candidate's image at the camera's resolution
    (`geometry.backproject.pixel_indices_batch`): it counts when it falls inside the image and the depth range
-   and the ray from the camera reaches it before any observed or predicted voxel or any measured voxel of the
-   neighbours (exact ray casting against the voxels as cubes, the volumetric planner's map, so that scoring
-   and carving agree; a target's own cube does not hide it). Its gain is
+   and the ray from the camera reaches it before any observed map voxel, any predicted blocker (the targets'
+   map voxels, or with `sim_predicted_blockers: prediction` the 2 mm voxels of the whole prediction P_p) or
+   any measured voxel of the neighbours (exact ray casting against the voxels as cubes, the volumetric
+   planner's map, so that scoring and carving agree; a target's own cube does not hide it). Its gain is
    weighted by the pixel density it would get, (2 mm · f / z)² · |cos incidence| capped at 1, by its organ's weight
    (rarer organs weigh more, `sim_organ_weight`; `sim:whole` weighs every organ alike) and predicted targets
    by `sim_predicted_weight`.
@@ -60,8 +61,8 @@ SIM_REFINED = 24
 @dataclass
 class Targets:
     """What a view may still add: voxel centres xyz (T,3) m (the frontier, then the predicted-missing ones),
-    weight (T,) and unit normals (T,3); the occupancy map; the predicted-missing voxel centres (P,3) m; counts
-    for the diagnostics."""
+    weight (T,), unit normals (T,3) and organ ids (T,); the occupancy map; the predicted-missing voxel centres
+    (P,3) m; counts for the diagnostics."""
 
     xyz: np.ndarray
     weight: np.ndarray
@@ -70,11 +71,21 @@ class Targets:
     tolerance_m: np.ndarray
     omap: OccupancyMap
     #: what hides a target, as ray-castable cubes, one map each: the observed voxels (the carving map), the
-    #: predicted ones and the neighbours' measured ones
+    #: predicted ones (`sim_predicted_blockers`) and the neighbours' measured ones
     blockers: tuple[OccupancyMap, ...]
     predicted_xyz: np.ndarray
     n_frontier: int
     n_predicted: int
+    #: (T,) int: each target's organ id, that of its nearest occupied map voxel (0 when nothing is occupied)
+    organ: np.ndarray
+
+    def subset(self, keep: np.ndarray) -> Targets:
+        """The targets where `keep` (T,) bool holds (frontier ones first, as here), with the same map and
+        blockers: to score what a view would add of one organ."""
+        keep = np.asarray(keep, bool)
+        return Targets(self.xyz[keep], self.weight[keep], self.normal[keep], self.tolerance_m[keep], self.omap,
+                       self.blockers, self.predicted_xyz, int(keep[:self.n_frontier].sum()),
+                       int(keep[self.n_frontier:].sum()), self.organ[keep])
 
 
 def organ_weights(semantic: np.ndarray, exponent: float, max_weight: float = 4.0) -> dict[int, float]:
@@ -178,47 +189,77 @@ def predicted_missing(pn_xyz: np.ndarray, observed_xyz: np.ndarray, omap: Occupa
     return xyz[~seen_free(omap, T_world_cams, intr, xyz)]
 
 
-def find_targets(ctx: PlanContext, pn_xyz: np.ndarray, options: PlannerOptions, organ_exponent: float,
+@dataclass
+class Prediction:
+    """What completion says of the plant: P_p (K,3) m, the completer's whole output, which hides what lies behind
+    it, and P_n (M,3) m, its predicted-new points, the candidates for missing surface."""
+
+    complete_xyz: np.ndarray
+    new_xyz: np.ndarray
+
+    @classmethod
+    def empty(cls) -> Prediction:
+        """No prediction (no completer, or nothing observed yet)."""
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+def predicted_blocker_keys(complete_xyz: np.ndarray, occupied_keys: np.ndarray, voxel_m: float,
+                           map_voxel_m: float) -> np.ndarray:
+    """Sorted keys (B,) of the `voxel_m` voxels of P_p (K,3) m whose map voxel (`map_voxel_m`) holds no observed
+    point (sorted `occupied_keys`; those are blockers already)."""
+    keys = unique_voxel_keys(np.asarray(complete_xyz, np.float64).reshape(-1, 3), voxel_m)
+    return keys[~np.isin(voxel_keys(voxel_centres(keys, voxel_m), map_voxel_m), occupied_keys)]
+
+
+def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptions, organ_exponent: float,
                  free_space: FreeSpace | None = None) -> Targets:
     """The unknown frontier (map voxels) and the predicted-missing voxels (`sim_predicted_voxel_m`) of
-    `ctx.observed`, weighted, with normals and ray tolerances."""
-    v = options.sim_voxel_m
+    `ctx.observed`, weighted, with normals and ray tolerances, and what hides them (`sim_predicted_blockers`:
+    the predicted-missing targets' map voxels, or the voxels of the whole prediction)."""
+    v, fv = options.sim_voxel_m, options.sim_predicted_voxel_m
     obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
     occ_keys, occ_sem = voxel_labels(voxel_keys(obs, v), ctx.observed.semantic)
     omap = OccupancyMap(obs, v, occupied_keys=occ_keys, threads=ctx.threads)
     cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)
     frontier = omap.centres_m((free_space or FreeSpace()).frontier(omap, cams, ctx.intrinsics))
-    pred = predicted_missing(pn_xyz, obs, omap, cams, ctx.intrinsics, options.sim_predicted_voxel_m)
-    pred_map_keys = voxel_keys(pred, v)             # (P,) the map voxel of each predicted-missing voxel
-    inside = np.isin(pred_map_keys, occ_keys)
-    new_blockers = np.unique(pred_map_keys[~inside])
-    # A predicted voxel sits inside its own map voxel, which blocks rays (observed, or predicted: a blocker), so
-    # its rays may end up to the cube's diagonal short of it. A frontier voxel that holds predicted points is a
-    # blocker itself: its rays may end half the diagonal short of its centre.
-    frontier_blocked = np.isin(voxel_keys(frontier, v), new_blockers)
+    pred = predicted_missing(prediction.new_xyz, obs, omap, cams, ctx.intrinsics, fv)
+    inside = np.isin(voxel_keys(pred, v), occ_keys)     # (P,) inside an observed map voxel
+    if options.sim_predicted_blockers == "prediction":
+        # P_p (not only P_n, so that no seam opens where P_n leaves out the prediction next to the observed
+        # cloud) outside the observed map voxels, as cubes of the predicted voxel
+        bv, blocker_keys = fv, predicted_blocker_keys(prediction.complete_xyz, occ_keys, fv, v)
+    else:
+        bv, blocker_keys = v, np.unique(voxel_keys(pred, v)[~inside])
+    # Every predicted target sits inside its own cube, a blocker (the observed map voxel that holds it, or its
+    # predicted blocker), so its rays may end up to that cube's diagonal short of it. A frontier voxel that holds
+    # predicted blockers may be hidden by one that reaches its centre: its rays may end up to half the map
+    # voxel's diagonal short of it.
+    frontier_blocked = np.isin(voxel_keys(frontier, v), voxel_keys(voxel_centres(blocker_keys, bv), v))
     tolerance = np.concatenate([np.where(frontier_blocked, 0.5 * np.sqrt(3.0) * v, HIT_TOLERANCE_VOXELS * v),
-                                np.full(len(pred), np.sqrt(3.0) * v)])
+                                np.where(inside, np.sqrt(3.0) * v, np.sqrt(3.0) * bv)])
     xyz = np.vstack([frontier, pred])
     weight = np.concatenate([np.ones(len(frontier)), np.full(len(pred), options.sim_predicted_weight)])
     occ_xyz = omap.centres_m(omap.occupied_ijk)
     normals = np.tile([0.0, 0.0, 1.0], (len(xyz), 1))
+    organ = np.zeros(len(xyz), np.int64)
     if len(xyz) and len(occ_xyz):
         occ_tree = cKDTree(occ_xyz)
         nearest = occ_tree.query(xyz)[1]
         lookup = np.zeros(int(occ_sem.max()) + 1)
         for label, w in organ_weights(occ_sem, organ_exponent, options.sim_organ_weight_max).items():
             lookup[label] = w
-        weight = weight * lookup[occ_sem[nearest]]
+        organ = occ_sem[nearest].astype(np.int64)
+        weight = weight * lookup[organ]
         # normals only of the occupied voxels that some target is nearest to
         used, back = np.unique(nearest, return_inverse=True)
         normals = voxel_normals(occ_xyz, used, occ_tree)[back]
-    blockers = ((omap, OccupancyMap(None, v, occupied_keys=new_blockers, threads=ctx.threads))
-                if len(new_blockers) else (omap,))
+    blockers = ((omap, OccupancyMap(None, bv, occupied_keys=blocker_keys, threads=ctx.threads))
+                if len(blocker_keys) else (omap,))
     if ctx.obstacles_xyz is not None and len(ctx.obstacles_xyz):
         # the neighbours' leaves hide the target as they will in the image (their points come one per voxel)
         blockers += (OccupancyMap(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3), OBSTACLE_VOXEL_M,
                                   threads=ctx.threads),)
-    return Targets(xyz, weight, normals, tolerance, omap, blockers, pred, len(frontier), len(pred))
+    return Targets(xyz, weight, normals, tolerance, omap, blockers, pred, len(frontier), len(pred), organ)
 
 
 def subsample(n: int, m: int) -> np.ndarray:
@@ -289,16 +330,17 @@ class SimNBVPlanner:
     def organ_exponent(self) -> float:
         return 0.0 if self.whole else self.options.sim_organ_weight
 
-    def predicted_new(self, observed_xyz: np.ndarray, completer) -> np.ndarray:
-        """P_n (M,3) m of the observed cloud (N,3) m through `completer` (none: empty), the predictive pipeline's."""
+    def predict(self, observed_xyz: np.ndarray, completer) -> Prediction:
+        """P_p and P_n of the observed cloud (N,3) m through `completer` (none: both empty), the predictive
+        pipeline's."""
         obs = np.asarray(observed_xyz, np.float64).reshape(-1, 3)
         if completer is None or len(obs) == 0:
-            return np.zeros((0, 3))
+            return Prediction.empty()
         inp = completion_input(obs)
         if len(inp) == 0:
-            return np.zeros((0, 3))
+            return Prediction.empty()
         pred = predict_complete(completer, inp)
-        return predicted_new_points(pred, inp, self.options.pn_margin_m, self.options.pn_voxel_m)
+        return Prediction(pred, predicted_new_points(pred, inp, self.options.pn_margin_m, self.options.pn_voxel_m))
 
     def candidates(self, ctx: PlanContext, targets: Targets) -> tuple[RichCandidates, dict]:
         """The admissible rich candidates (above the pot, clear of the plant and the neighbours)."""
@@ -317,9 +359,10 @@ class SimNBVPlanner:
         if ctx.intrinsics is None:
             raise ValueError(f"{self.name}: PlanContext.intrinsics (the episode camera) is required")
         t0 = time.perf_counter()
-        pn = self.predicted_new(ctx.observed.xyz, ctx.completer)
+        prediction = self.predict(ctx.observed.xyz, ctx.completer)
+        pn = prediction.new_xyz
         t1 = time.perf_counter()
-        targets = find_targets(ctx, pn, self.options, self.organ_exponent, self.free_space)
+        targets = find_targets(ctx, prediction, self.options, self.organ_exponent, self.free_space)
         cands, info = self.candidates(ctx, targets)
         t2 = time.perf_counter()
         order, gain = ranked_gains(cands, targets, ctx.intrinsics, self.options)

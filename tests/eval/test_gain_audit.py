@@ -1,6 +1,6 @@
 import numpy as np
 
-from sempnbv_cli.eval.gain_audit import summarise_step, true_gains
+from sempnbv_cli.eval.gain_audit import new_gt_keys, summarise_step, true_gains
 from sempnbv_cli.geometry.voxels import unique_voxel_keys
 
 
@@ -24,3 +24,18 @@ def test_step_summary_ranks_and_shares():
     assert s["rho_a"] == 0.5 and s["rho_b"] == -0.5               # ranks (1,2,3) vs (1,3,2) and (3,2,1)
     assert s["pick_share_a"] == 0.5 and s["pick_radius_a"] == 0.25
     assert s["pick_share_b"] == 0.25 and s["pick_radius_b"] == 0.4
+
+
+def test_new_keys_and_the_stem_summary():
+    """`new_gt_keys` lists what each pose adds; `summarise_step(organ='stem')` ranks on the stem columns."""
+    v = 0.002
+    gt = (np.arange(6)[:, None] * [v, 0, 0]) + v / 2
+    gt_keys = unique_voxel_keys(gt, v)
+    new = new_gt_keys(np.stack([np.eye(4)]), lambda T: gt[[1, 2, 4]], gt_keys, gt_keys[[2]], v)
+    np.testing.assert_array_equal(new[0], gt_keys[[1, 4]])
+    rows = [{"radius_m": r, "true_gain": t, "true_stem_gain": ts, "est_a": a, "est_stem_a": sa}
+            for r, t, ts, a, sa in [(0.4, 10, 0, 3.0, 0.0), (0.3, 5, 4, 1.0, 2.0), (0.25, 8, 1, 2.0, 1.0)]]
+    whole, stem = summarise_step(rows, ["a"]), summarise_step(rows, ["a"], organ="stem")
+    assert whole["best_true_gain"] == 10 and whole["pick_share_a"] == 1.0
+    assert stem["best_true_gain"] == 4 and stem["best_radius_m"] == 0.3
+    assert stem["pick_share_a"] == 1.0 and stem["rho_a"] == 1.0

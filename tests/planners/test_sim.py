@@ -245,7 +245,8 @@ def _side_view() -> RichCandidates:
     return cands.subset(np.arange(len(cands)) == int(np.argmin(np.abs(cands.eyes_xyz[:, 2] - CENTRE[2] - 0.05))))
 
 
-def _predicted_seen(side: RichCandidates, neighbours_xyz=None) -> tuple[np.ndarray, np.ndarray]:
+def _predicted_seen(side: RichCandidates, neighbours_xyz=None, blockers: str = "targets"
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """The predicted-missing targets (P,3) of SPHERE after the top-down view, and which of them (P,) bool the
     side view's simulated capture sees."""
     from sempnbv_cli.planners.sim import find_targets, simulated_visibility
@@ -253,24 +254,27 @@ def _predicted_seen(side: RichCandidates, neighbours_xyz=None) -> tuple[np.ndarr
     top = top_down_pose(CENTRE, 0.40)[:3, 3]
     observed = SPHERE[np.einsum("pj,pj->p", SPHERE - CENTRE, top - SPHERE) > 0]   # what the top-down view saw
     ctx = _context(observed, neighbours_xyz, completer=FakeCompleter(SPHERE))
-    targets = find_targets(ctx, SimNBVPlanner().predicted_new(observed, ctx.completer), ctx.options, 0.0)
+    ctx.options = PlannerOptions(sim_predicted_blockers=blockers)
+    targets = find_targets(ctx, SimNBVPlanner().predict(observed, ctx.completer), ctx.options, 0.0)
     pred = np.arange(targets.n_frontier, len(targets.xyz))
     return targets.xyz[pred], simulated_visibility(side, targets, ctx.intrinsics, pred)[0][0]
 
 
-def test_simulated_capture_sees_the_predicted_surface_that_faces_the_camera():
+@pytest.mark.parametrize("blockers", ["targets", "prediction"])
+def test_simulated_capture_sees_the_predicted_surface_that_faces_the_camera(blockers):
     """The predicted voxels are blockers too, so each must not hide itself: from a side view, the predicted
     (unobserved) lower half of a sphere is seen where it faces the camera, and nowhere else (on a convex
-    surface, facing the eye is exactly being visible)."""
+    surface, facing the eye is exactly being visible; the targets are 2 mm voxel centres, up to 1.7 mm off the
+    8 cm sphere, so within 0.03 of the silhouette the sign of `facing` does not decide it)."""
     side = _side_view()
-    t_xyz, seen = _predicted_seen(side)
+    t_xyz, seen = _predicted_seen(side, blockers=blockers)
     assert len(t_xyz) > 1000
     eye = side.eyes_xyz[0]
     outward = (t_xyz - CENTRE) / np.linalg.norm(t_xyz - CENTRE, axis=1, keepdims=True)
     to_eye = (eye - t_xyz) / np.linalg.norm(eye - t_xyz, axis=1, keepdims=True)
     facing = np.einsum("pj,pj->p", outward, to_eye)
     assert seen[facing > 0.7].mean() > 0.9                      # squarely facing: seen
-    assert not seen[facing < 0.0].any()                         # the far side: hidden by the near side
+    assert not seen[facing < -0.03].any()                       # the far side: hidden by the near side
 
 
 def test_a_neighbours_measured_leaves_hide_what_lies_behind_them():
@@ -287,3 +291,46 @@ def test_a_neighbours_measured_leaves_hide_what_lies_behind_them():
     leaf = leaf[first_per_voxel(leaf, OBSTACLE_VOXEL_M)]
     assert _predicted_seen(side)[1].sum() > 500
     assert not _predicted_seen(side, leaf)[1].any()
+
+
+def test_targets_carry_the_organ_of_the_nearest_observation_and_split_by_it():
+    """Each target takes the organ of its nearest occupied voxel (checked against the nearest observed point,
+    away from the border between the two organs), and `Targets.subset` keeps one organ's targets, frontier
+    first."""
+    from scipy.spatial import cKDTree
+
+    from sempnbv_cli.planners.sim import find_targets
+
+    top = top_down_pose(CENTRE, 0.40)[:3, 3]
+    observed = SPHERE[np.einsum("pj,pj->p", SPHERE - CENTRE, top - SPHERE) > 0]
+    labels = np.where(observed[:, 0] > CENTRE[0], 1, 2).astype(np.uint8)       # +x half stem, −x half leaf
+    ctx = _context(observed, None, completer=FakeCompleter(SPHERE))
+    ctx.observed = LabeledPoints(observed, labels, np.ones(len(observed), np.uint16))
+    targets = find_targets(ctx, SimNBVPlanner().predict(observed, ctx.completer), ctx.options, 1.0)
+    assert targets.n_frontier > 50 and targets.n_predicted > 50
+    nearest = labels[cKDTree(observed).query(targets.xyz)[1]]
+    clear = np.abs(targets.xyz[:, 0] - CENTRE[0]) > 0.01
+    np.testing.assert_array_equal(targets.organ[clear], nearest[clear])
+    stems = targets.subset(targets.organ == 1)
+    assert (stems.organ == 1).all() and 0 < len(stems.xyz) < len(targets.xyz)
+    assert stems.n_frontier == int((targets.organ[:targets.n_frontier] == 1).sum())
+    assert stems.n_frontier + stems.n_predicted == len(stems.xyz)
+    np.testing.assert_array_equal(stems.xyz, targets.xyz[targets.organ == 1])
+    np.testing.assert_array_equal(stems.tolerance_m, targets.tolerance_m[targets.organ == 1])
+
+
+def test_predicted_blockers_are_the_prediction_voxels_outside_the_observed_map_voxels():
+    """P_p hides as its own 2 mm voxels, except where an observed 4 mm map voxel holds them already (checked one
+    point at a time with floor division)."""
+    from sempnbv_cli.planners.sim import predicted_blocker_keys
+
+    rng = np.random.default_rng(3)
+    complete = rng.uniform(-0.02, 0.02, (3000, 3))
+    observed = complete[complete[:, 0] > 0.005]
+    occupied = np.unique(pack_voxel_indices(np.floor(observed / 0.004).astype(np.int64)))
+    keys = predicted_blocker_keys(complete, occupied, 0.002, 0.004)
+    fine = np.floor(complete / 0.002).astype(np.int64)
+    coarse_key = pack_voxel_indices(np.floor((fine + 0.5) * 0.002 / 0.004).astype(np.int64))
+    expected = np.unique(pack_voxel_indices(fine)[~np.isin(coarse_key, occupied)])
+    np.testing.assert_array_equal(keys, expected)
+    assert 0 < len(keys) < len(np.unique(pack_voxel_indices(fine)))
