@@ -61,6 +61,11 @@ class AuditedSim(SimNBVPlanner):
         return super().plan(ctx)
 
 
+def _num(x: float, fmt: str) -> str:
+    """`fmt` of x, or – where it is undefined (NaN)."""
+    return "–" if np.isnan(x) else fmt.format(x)
+
+
 def _table(summaries: list[dict], stems: bool = False) -> str:
     """The whole-plant table, or (`stems`) the stems' one with their missing voxels and stem-labelled targets."""
     head = ["plant", "step", "candidates"] + (["missing stem voxels"] if stems else [])
@@ -73,12 +78,14 @@ def _table(summaries: list[dict], stems: bool = False) -> str:
         cells += [f"{s['best_true_gain']:,}", f"{s['best_radius_m']:.2f}"]
         for m in MODES:
             cells += ([f"{s[f'targets_{m}']:,}"] if stems else [])
-            cells += [f"{s[f'rho_{m}']:.2f}", f"{100 * s[f'pick_share_{m}']:.0f} %", f"{s[f'pick_radius_{m}']:.2f}"]
+            cells += [_num(s[f'rho_{m}'], "{:.2f}"), _num(100 * s[f'pick_share_{m}'], "{:.0f} %"),
+                      _num(s[f'pick_radius_{m}'], "{:.2f}")]
         lines.append("| " + " | ".join(cells) + " |")
     means = ["**mean**", "", ""] + ([""] if stems else []) + ["", ""]
     for m in MODES:
-        means += ([""] if stems else []) + [f"{np.nanmean([s[f'rho_{m}'] for s in summaries]):.2f}",
-                                            f"{100 * np.mean([s[f'pick_share_{m}'] for s in summaries]):.0f} %", ""]
+        means += ([""] if stems else []) + [_num(np.nanmean([s[f'rho_{m}'] for s in summaries]), "{:.2f}"),
+                                            _num(100 * np.nanmean([s[f'pick_share_{m}'] for s in summaries]),
+                                                 "{:.0f} %"), ""]
     lines.append("| " + " | ".join(means) + " |")
     return "\n".join(lines)
 
@@ -134,7 +141,8 @@ def main() -> None:
               + "\n\n## Stems alone\n\nThe same candidates, the stems alone: the estimate counts only the targets "
               "labelled stem (each target takes the organ of its nearest observed voxel), the truth only the new "
               "stem voxels. Missing stem voxels: the stems' GT voxels (2 mm) not yet observed. Steps where no "
-              "candidate would add a stem voxel are left out.\n\n"
+              "candidate would add a stem voxel are left out; – where no target carries the stem label, so the "
+              "estimate picks nothing (the means leave those out).\n\n"
               + _table(stem_summaries, stems=True) + "\n\nPer candidate: `candidates.csv`.\n")
     with atomic_path(out / "report.md") as tmp:
         tmp.write_text(report)

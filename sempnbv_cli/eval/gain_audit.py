@@ -76,7 +76,8 @@ def audit_step(ctx: PlanContext, planner: SimNBVPlanner, completers: dict[str, A
 
 def summarise_step(rows: list[dict[str, Any]], modes: list[str], organ: str = "") -> dict[str, Any]:
     """Per mode: Spearman's ρ of estimated vs true gain, the true gain of the estimate's pick as a share of the
-    best true gain, and the picked radius; plus the best candidate's radius. `organ` "stem": the stem columns
+    best true gain, and the picked radius (NaN where the estimate is the same for every candidate, e.g. no
+    stem target at all); plus the best candidate's radius. `organ` "stem": the stem columns
     (`true_stem_gain`, `est_stem_<mode>`) instead of the whole plant's."""
     prefix = f"{organ}_" if organ else ""
     true = np.array([r[f"true_{prefix}gain"] for r in rows], float)
@@ -87,6 +88,8 @@ def summarise_step(rows: list[dict[str, Any]], modes: list[str], organ: str = ""
         est = np.array([r[f"est_{prefix}{m}"] for r in rows], float)
         pick = int(np.argmax(est))
         rho = spearmanr(est, true).statistic if np.ptp(est) > 0 and np.ptp(true) > 0 else float("nan")
-        out |= {f"rho_{m}": float(rho), f"pick_share_{m}": float(true[pick] / max(true[best], 1.0)),
-                f"pick_radius_{m}": rows[pick]["radius_m"]}
+        informed = np.ptp(est) > 0              # an estimate that is the same everywhere picks nothing
+        out |= {f"rho_{m}": float(rho),
+                f"pick_share_{m}": float(true[pick] / max(true[best], 1.0)) if informed else float("nan"),
+                f"pick_radius_{m}": rows[pick]["radius_m"] if informed else float("nan")}
     return out

@@ -39,3 +39,11 @@ def test_new_keys_and_the_stem_summary():
     assert whole["best_true_gain"] == 10 and whole["pick_share_a"] == 1.0
     assert stem["best_true_gain"] == 4 and stem["best_radius_m"] == 0.3
     assert stem["pick_share_a"] == 1.0 and stem["rho_a"] == 1.0
+
+
+def test_an_estimate_that_is_flat_picks_nothing():
+    """No stem target at all (every estimate 0): the pick share and radius are undefined, not the first row's."""
+    rows = [{"radius_m": r, "true_stem_gain": t, "est_stem_a": 0.0} for r, t in [(0.4, 0), (0.3, 7)]]
+    s = summarise_step(rows, ["a"], organ="stem")
+    assert s["best_true_gain"] == 7
+    assert np.isnan(s["pick_share_a"]) and np.isnan(s["pick_radius_a"]) and np.isnan(s["rho_a"])
