@@ -34,12 +34,6 @@ def new_gt_keys(poses: np.ndarray, capture_xyz: Callable[[np.ndarray], np.ndarra
     return out
 
 
-def true_gains(poses: np.ndarray, capture_xyz: Callable[[np.ndarray], np.ndarray], gt_keys: np.ndarray,
-               covered_keys: np.ndarray, voxel_m: float) -> np.ndarray:
-    """New GT voxels (K,) int64 each pose (K,4,4) would cover (`new_gt_keys`)."""
-    return np.array([len(k) for k in new_gt_keys(poses, capture_xyz, gt_keys, covered_keys, voxel_m)], np.int64)
-
-
 def audit_step(ctx: PlanContext, planner: SimNBVPlanner, completers: dict[str, Any],
                capture_xyz: Callable[[np.ndarray], np.ndarray], gt_keys: np.ndarray, voxel_m: float = 0.002,
                gt_stem_keys: np.ndarray | None = None) -> list[dict[str, Any]]:
@@ -62,13 +56,15 @@ def audit_step(ctx: PlanContext, planner: SimNBVPlanner, completers: dict[str, A
             estimates[f"stem_{mode}"] = simulated_gain(cands, stems, ctx.intrinsics, len(stems.xyz))
             stem_targets[mode] = len(stems.xyz)
     new = new_gt_keys(cands.T_world_cam, capture_xyz, gt_keys, covered, voxel_m)
+    step_stems = {} if gt_stem_keys is None else (
+        {"missing_stem_voxels": int((~np.isin(gt_stem_keys, covered, assume_unique=True)).sum())}
+        | {f"stem_targets_{m}": n for m, n in stem_targets.items()})
     rows = []
     for i in range(len(cands)):
         row = {"candidate": cands.label(i), "radius_m": float(cands.radius_m[i]), "true_gain": len(new[i])}
         if gt_stem_keys is not None:
             row["true_stem_gain"] = int(np.isin(new[i], gt_stem_keys, assume_unique=True).sum())
-            row["missing_stem_voxels"] = int((~np.isin(gt_stem_keys, covered, assume_unique=True)).sum())
-            row.update({f"stem_targets_{m}": n for m, n in stem_targets.items()})
+            row.update(step_stems)
         row.update({f"est_{m}": float(e[i]) for m, e in estimates.items()})
         rows.append(row)
     return rows

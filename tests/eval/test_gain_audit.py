@@ -1,6 +1,6 @@
 import numpy as np
 
-from sempnbv_cli.eval.gain_audit import new_gt_keys, summarise_step, true_gains
+from sempnbv_cli.eval.gain_audit import new_gt_keys, summarise_step
 from sempnbv_cli.geometry.voxels import unique_voxel_keys
 
 
@@ -11,9 +11,9 @@ def test_true_gain_counts_new_ground_truth_voxels_only():
     covered = gt_keys[:3]
     captures = {0: gt[[0, 1, 5]], 1: np.vstack([gt[[2, 6, 7, 8]], [[1.0, 1.0, 1.0]]]), 2: np.zeros((0, 3))}
     poses = np.stack([np.eye(4) * (i + 1) for i in range(3)])
-    gains = true_gains(poses, lambda T: captures[int(T[0, 0]) - 1], gt_keys, covered, v)
+    gains = [len(k) for k in new_gt_keys(poses, lambda T: captures[int(T[0, 0]) - 1], gt_keys, covered, v)]
     # pose 0 adds voxel 5; pose 1 adds 6, 7, 8 (2 is covered, the far point is no GT); pose 2 sees nothing
-    assert gains.tolist() == [1, 3, 0]
+    assert gains == [1, 3, 0]
 
 
 def test_step_summary_ranks_and_shares():

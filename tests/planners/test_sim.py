@@ -245,14 +245,19 @@ def _side_view() -> RichCandidates:
     return cands.subset(np.arange(len(cands)) == int(np.argmin(np.abs(cands.eyes_xyz[:, 2] - CENTRE[2] - 0.05))))
 
 
+def _top_down_seen() -> np.ndarray:
+    """The points of SPHERE (N,3) that the top-down view at 0.40 m sees: those facing its camera."""
+    top = top_down_pose(CENTRE, 0.40)[:3, 3]
+    return SPHERE[np.einsum("pj,pj->p", SPHERE - CENTRE, top - SPHERE) > 0]
+
+
 def _predicted_seen(side: RichCandidates, neighbours_xyz=None, blockers: str = "targets"
                     ) -> tuple[np.ndarray, np.ndarray]:
     """The predicted-missing targets (P,3) of SPHERE after the top-down view, and which of them (P,) bool the
     side view's simulated capture sees."""
     from sempnbv_cli.planners.sim import find_targets, simulated_visibility
 
-    top = top_down_pose(CENTRE, 0.40)[:3, 3]
-    observed = SPHERE[np.einsum("pj,pj->p", SPHERE - CENTRE, top - SPHERE) > 0]   # what the top-down view saw
+    observed = _top_down_seen()
     ctx = _context(observed, neighbours_xyz, completer=FakeCompleter(SPHERE))
     ctx.options = PlannerOptions(sim_predicted_blockers=blockers)
     targets = find_targets(ctx, SimNBVPlanner().predict(observed, ctx.completer), ctx.options, 0.0)
@@ -301,8 +306,7 @@ def test_targets_carry_the_organ_of_the_nearest_observation_and_split_by_it():
 
     from sempnbv_cli.planners.sim import find_targets
 
-    top = top_down_pose(CENTRE, 0.40)[:3, 3]
-    observed = SPHERE[np.einsum("pj,pj->p", SPHERE - CENTRE, top - SPHERE) > 0]
+    observed = _top_down_seen()
     labels = np.where(observed[:, 0] > CENTRE[0], 1, 2).astype(np.uint8)       # +x half stem, −x half leaf
     ctx = _context(observed, None, completer=FakeCompleter(SPHERE))
     ctx.observed = LabeledPoints(observed, labels, np.ones(len(observed), np.uint16))
