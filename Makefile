@@ -22,7 +22,9 @@ STEREO_REAL ?= runs/stereo_real
 # 480 × 270; at 1280 × 720 expect 5 h or more, the learned-stereo episodes alone being 384 views at 20–40 s
 # each on one core), ci (configs/ci.yaml, minutes) or
 # paper (configs/paper.yaml, for a GPU or a cluster); everything goes under REPRODUCE_OUT.
+# MODELS=shipped: skip the datasets and the training and use the shipped models (data/models/) and their tables.
 SCALE ?= cpu
+MODELS ?= train
 REPRODUCE_OUT ?= runs/reproduce-$(SCALE)
 
 .PHONY: setup demo test test-all bench lint clean train-default train-default-stereo reproduce-paper eval-planning \
@@ -117,7 +119,7 @@ eval-stereo-real: setup
 # The paper's evidence end to end (tools/reproduce_paper.sh): datasets → completion and stereo training → Table I and
 # II → NBV episodes of every planner and ablation, GT and stereo depth → `sempnbv report`. Rerun to resume.
 reproduce-paper: setup
-	SCALE=$(SCALE) OUT=$(REPRODUCE_OUT) BIN=$(BIN) bash tools/reproduce_paper.sh
+	SCALE=$(SCALE) MODELS=$(MODELS) OUT=$(REPRODUCE_OUT) BIN=$(BIN) bash tools/reproduce_paper.sh
 
 # The planning evaluation (tools/eval_planning.sh): 12 test plants × 3 seeds at 1280 × 720 and the 4 plants of
 # kinds the library does not contain, every planner and ablation, then `sempnbv compare`. Rerun to resume.

@@ -5,6 +5,9 @@
 #   volumetric, SimNBV; ground-truth depth, then SGBM and learned stereo depth) → `sempnbv report`.
 # Every stage resumes where a killed run stopped: datasets keep their finished shards, training resumes from
 # last.pt, finished evaluations and episodes are not recomputed. Rerun the same command after a crash.
+# MODELS=shipped skips the datasets and the training: the episodes use the shipped models (data/models/) and the
+# report takes their committed Table I and Table II (what `make train-default` and `make train-default-stereo`
+# wrote). MODELS=train (default) builds and trains everything.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -23,61 +26,77 @@ case "$SCALE" in
   paper) CONFIG=configs/paper.yaml; EVEN=$(seq -s, -f 'even:%g' 2 38); NBV_ONLY=(); STEREO_STEPS=(); FINETUNE_STEPS=() ;;
   *) echo "reproduce-paper: SCALE=$SCALE: expected cpu, ci or paper" >&2; exit 2 ;;
 esac
+MODELS=${MODELS:-train}
+case "$MODELS" in
+  train|shipped) ;;
+  *) echo "reproduce-paper: MODELS=$MODELS: expected train or shipped" >&2; exit 2 ;;
+esac
 R=${OUT:-runs/reproduce-$SCALE}
 mkdir -p "$R/models"
 log() { printf '\n== reproduce-paper (%s) %s: %s\n' "$SCALE" "$(date +%H:%M:%S)" "$*"; }
 resume() { [ -f "$1/last.pt" ] && echo --resume || true; }
 
-log "datasets (completion pairs, plant stereo pairs, generic stereo pairs) → $R"
-"$SEMPNBV" gen-dataset --config "$CONFIG" --only completion --out "$R/completion_data"
-"$SEMPNBV" gen-dataset --config "$CONFIG" --only stereo --out "$R/stereo_data"
-"$SEMPNBV" gen-dataset --config "$CONFIG" --kind stereo-generic --out "$R/stereo_generic"
+if [ "$MODELS" = shipped ]; then
+  COMPLETION_CKPT=data/models/completion_tiny.pt
+  STEREO_CKPT=data/models/stereo_tiny.pt
+  TABLES=(data/models/completion_tiny_eval data/models/stereo_tiny_eval data/models/stereo_tiny_eval_real)
+  log "the shipped models and their Table I and Table II (data/models/); no datasets, no training"
+else
+  COMPLETION_CKPT=$R/models/completion.pt
+  STEREO_CKPT=$R/models/stereo.pt
+  TABLES=("$R/completion_eval" "$R/stereo_eval" "$R/stereo_eval_real")
 
-log "training: completion on one core, stereo (generic → plants fine-tuning) on the other"
-"$SEMPNBV" train-completion --config "$CONFIG" --data "$R/completion_data/completion.h5" --out "$R/completion" \
-  $(resume "$R/completion") > "$R/train_completion.log" 2>&1 & completion=$!
-stereo_status=0
-{
-  "$SEMPNBV" train-stereo --config "$CONFIG" --data "$R/stereo_generic/stereo_generic.h5" "${STEREO_STEPS[@]}" \
-    --out "$R/stereo/generic" $(resume "$R/stereo/generic") &&
-  "$SEMPNBV" train-stereo --config "$CONFIG" --data "$R/stereo_data/stereo.h5" "${FINETUNE_STEPS[@]}" --lr 2e-4 \
-    --init-from "$R/stereo/generic/best.pt" --out "$R/stereo/finetune" $(resume "$R/stereo/finetune")
-} > "$R/train_stereo.log" 2>&1 || stereo_status=$?
-completion_status=0
-wait "$completion" || completion_status=$?
-if [ "$completion_status" -ne 0 ] || [ "$stereo_status" -ne 0 ]; then
-  echo "reproduce-paper: training failed (completion exit $completion_status, stereo exit $stereo_status);" \
-       "see $R/train_completion.log and $R/train_stereo.log, then rerun to resume" >&2
-  exit 1
+  log "datasets (completion pairs, plant stereo pairs, generic stereo pairs) → $R"
+  "$SEMPNBV" gen-dataset --config "$CONFIG" --only completion --out "$R/completion_data"
+  "$SEMPNBV" gen-dataset --config "$CONFIG" --only stereo --out "$R/stereo_data"
+  "$SEMPNBV" gen-dataset --config "$CONFIG" --kind stereo-generic --out "$R/stereo_generic"
+
+  log "training: completion on one core, stereo (generic → plants fine-tuning) on the other"
+  "$SEMPNBV" train-completion --config "$CONFIG" --data "$R/completion_data/completion.h5" --out "$R/completion" \
+    $(resume "$R/completion") > "$R/train_completion.log" 2>&1 & completion=$!
+  stereo_status=0
+  {
+    "$SEMPNBV" train-stereo --config "$CONFIG" --data "$R/stereo_generic/stereo_generic.h5" "${STEREO_STEPS[@]}" \
+      --out "$R/stereo/generic" $(resume "$R/stereo/generic") &&
+    "$SEMPNBV" train-stereo --config "$CONFIG" --data "$R/stereo_data/stereo.h5" "${FINETUNE_STEPS[@]}" --lr 2e-4 \
+      --init-from "$R/stereo/generic/best.pt" --out "$R/stereo/finetune" $(resume "$R/stereo/finetune")
+  } > "$R/train_stereo.log" 2>&1 || stereo_status=$?
+  completion_status=0
+  wait "$completion" || completion_status=$?
+  if [ "$completion_status" -ne 0 ] || [ "$stereo_status" -ne 0 ]; then
+    echo "reproduce-paper: training failed (completion exit $completion_status, stereo exit $stereo_status);" \
+         "see $R/train_completion.log and $R/train_stereo.log, then rerun to resume" >&2
+    exit 1
+  fi
+  "$SEMPNBV" export-completion "$R/completion/best.pt" "$R/models/completion.pt"
+  "$SEMPNBV" export-stereo "$R/stereo/finetune/best.pt" "$R/models/stereo.pt"
+
+  log "Table I (completion) and Table II (stereo)"
+  [ -f "$R/completion_eval/table1.json" ] ||
+    "$SEMPNBV" eval-completion --config "$CONFIG" --data "$R/completion_data/completion.h5" \
+      --ckpt "$COMPLETION_CKPT" --out "$R/completion_eval"
+  [ -f "$R/stereo_eval/table2.json" ] ||
+    "$SEMPNBV" eval-stereo --config "$CONFIG" --data "$R/stereo_data/stereo.h5" \
+      --ckpt "tiny · generic only=$R/stereo/generic/best.pt" --ckpt "tiny · generic → plants=$R/models/stereo.pt" \
+      --out "$R/stereo_eval"
+  "$SEMPNBV" gen-dataset --kind stereo-real --out "$R/stereo_real"
+  [ -f "$R/stereo_eval_real/table2.json" ] ||
+    "$SEMPNBV" eval-stereo --config "$CONFIG" --data "$R/stereo_real/stereo_real.h5" \
+      --ckpt "tiny · generic only=$R/stereo/generic/best.pt" --ckpt "tiny · generic → plants=$R/models/stereo.pt" \
+      --out "$R/stereo_eval_real"
 fi
-"$SEMPNBV" export-completion "$R/completion/best.pt" "$R/models/completion.pt"
-"$SEMPNBV" export-stereo "$R/stereo/finetune/best.pt" "$R/models/stereo.pt"
-
-log "Table I (completion) and Table II (stereo)"
-[ -f "$R/completion_eval/table1.json" ] ||
-  "$SEMPNBV" eval-completion --config "$CONFIG" --data "$R/completion_data/completion.h5" \
-    --ckpt "$R/models/completion.pt" --out "$R/completion_eval"
-[ -f "$R/stereo_eval/table2.json" ] ||
-  "$SEMPNBV" eval-stereo --config "$CONFIG" --data "$R/stereo_data/stereo.h5" \
-    --ckpt "tiny · generic only=$R/stereo/generic/best.pt" --ckpt "tiny · generic → plants=$R/models/stereo.pt" \
-    --out "$R/stereo_eval"
-"$SEMPNBV" gen-dataset --kind stereo-real --out "$R/stereo_real"
-[ -f "$R/stereo_eval_real/table2.json" ] ||
-  "$SEMPNBV" eval-stereo --config "$CONFIG" --data "$R/stereo_real/stereo_real.h5" \
-    --ckpt "tiny · generic only=$R/stereo/generic/best.pt" --ckpt "tiny · generic → plants=$R/models/stereo.pt" \
-    --out "$R/stereo_eval_real"
 
 log "NBV episodes with ground-truth depth: $EVEN,$ORGANS"
 "$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${NBV_ONLY[@]}" --planner "$EVEN,$ORGANS" \
-  --ckpt "$R/models/completion.pt" --out "$R/nbv/gt"
+  --ckpt "$COMPLETION_CKPT" --out "$R/nbv/gt"
 log "NBV episodes with SGBM and with learned stereo depth: even:11, whole, semp, sim"
 "$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${NBV_ONLY[@]}" --planner even:11,whole,semp,sim \
-  --ckpt "$R/models/completion.pt" --depth sgbm --out "$R/nbv/sgbm"
+  --ckpt "$COMPLETION_CKPT" --depth sgbm --out "$R/nbv/sgbm"
 "$SEMPNBV" run-nbv --config "$CONFIG" --scene test "${NBV_ONLY[@]}" --planner even:11,whole,semp,sim \
-  --ckpt "$R/models/completion.pt" --depth net --stereo-ckpt "$R/models/stereo.pt" --out "$R/nbv/net"
+  --ckpt "$COMPLETION_CKPT" --depth net --stereo-ckpt "$STEREO_CKPT" --out "$R/nbv/net"
 
 log "report"
-"$SEMPNBV" report "$R/completion_eval" "$R/stereo_eval" "$R/stereo_eval_real" "$R/nbv/gt" "$R/nbv/sgbm" "$R/nbv/net" --out "$R/report"
+"$SEMPNBV" report "${TABLES[@]}" "$R/nbv/gt" "$R/nbv/sgbm" "$R/nbv/net" --out "$R/report"
 for f in report.html report.md; do
   [ -s "$R/report/$f" ] || { echo "reproduce-paper: $R/report/$f was not written" >&2; exit 1; }
 done
