@@ -34,7 +34,8 @@ class FuseConfig(_Strict):
                                     "data/models/stereo_tiny.pt")
     device: str = Field("cpu", description="torch device of the stereo network")
     stereo_filters: StereoFilters = Field(StereoFilters(), description="per-pixel filters of image-pair depth, as "
-                                          "in the episodes (multi-view agreement is not applied to sessions)")
+                                          "in the episodes; min_views (multi-view agreement) applies to every "
+                                          "capture and is fixed per session")
     sgbm: SGBMConfig = Field(SGBMConfig(), description="stereo sgbm: the parameters of OpenCV's matcher, as nbv.sgbm")
     depth_trunc_m: float = Field(1.5, gt=0.0, le=10.0, description="depth beyond this is no measurement")
     fuse_voxel_m: float = Field(0.001, gt=0.0, le=0.01, description="voxel size of the fused cloud (fixed per "

@@ -129,9 +129,7 @@ class _Loop:
     def plan(self, step: int) -> tuple[np.ndarray | None, float, dict[str, float], dict[str, Any], Any]:
         """Ask the planner for view `step`: (pose or None, plan_s, timings, info, predicted cloud)."""
         needs_gt = getattr(self.planner, "needs_ground_truth", False)
-        # before two views agree on anything (multi-view consistency), a planner sees the first view unfiltered
-        observed = self.fused.points() if len(self.fused) else self.fused.points(kept_only=False)
-        ctx = plan_context(self.planner, step, self.n_views, self.centre, self.cfg.radius_m, observed,
+        ctx = plan_context(self.planner, step, self.n_views, self.centre, self.cfg.radius_m, self.fused.observed(),
                            self.poses, self.reach, self.rng_plan, self.cfg.options, self.completer,
                            self.camera.intrinsics, self.obstacles,
                            simulate_capture=self.camera.simulate_capture if needs_gt else None,

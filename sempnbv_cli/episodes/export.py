@@ -90,10 +90,12 @@ def export_episode(run: str | Path, plant_id: str, out: str | Path, planner: str
         write_json(folder / "pose.json", {"T_world_cam": T.tolist(), "K": intr.K.tolist(), "width_px": intr.width_px,
                                           "height_px": intr.height_px, "baseline_m": STEREO_BASELINE_M})
         captures.append(folder)
+    # the episode applied multi-view agreement to stereo depth only; a session applies it to every capture
+    filters = cfg.stereo_filters.model_dump(mode="json") | ({"min_views": 1} if cfg.depth_source == "gt" else {})
     sections = {
         "fuse": {"fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy, "baseline_m": STEREO_BASELINE_M,
                  "stereo": "sgbm" if cfg.depth_source == "gt" else cfg.depth_source,
-                 "stereo_ckpt": cfg.stereo_ckpt, "stereo_filters": cfg.stereo_filters.model_dump(mode="json"),
+                 "stereo_ckpt": cfg.stereo_ckpt, "stereo_filters": filters,
                  "sgbm": cfg.sgbm.model_dump(mode="json"), "depth_trunc_m": cfg.depth_trunc_m,
                  "fuse_voxel_m": cfg.fuse_voxel_m, "instance": geom.instance},
         "plan_view": {"planner": info.spec.text, "views": cfg.views, "radius_m": cfg.radius_m,

@@ -107,6 +107,11 @@ class FusedCloud:
         order: centroids, majority labels, the instance id."""
         return self._select(np.flatnonzero(self._kept) if kept_only else np.arange(len(self.keys)))
 
+    def observed(self) -> LabeledPoints:
+        """What a planner sees: the kept voxels, or, before any two views agree on anything (multi-view
+        consistency), every voxel of the first view."""
+        return self.points(kept_only=bool(len(self)))
+
     def state(self) -> dict[str, np.ndarray]:
         """The accumulators (keys (M,) int64, sum_xyz (M,3) float64, votes (M,4) int64, and the multi-view
         counts: cells (C,), cell_views (C,), kept (M,) bool), to save and restore exactly (robot sessions)."""

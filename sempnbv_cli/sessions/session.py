@@ -73,6 +73,9 @@ SCHEMA = "sempnbv.session"
 SCHEMA_VERSION = 1
 #: The fusion settings a session keeps from its creation (a cloud on one grid).
 FIXED_FIELDS = ("fuse_voxel_m", "depth_trunc_m", "instance")
+#: The multi-view settings of the fusion (`stereo_filters`), fixed with the grid: the accumulators' view counts
+#: depend on them. A session.json without them is a session fused with every voxel kept.
+FIXED_FILTER_FIELDS = {"min_views": 1, "consistency_voxel_m": 0.004}
 #: Rigid-transform tolerance: |RᵀR − I| and |det R − 1|.
 RIGID_TOL = 1e-6
 
@@ -195,12 +198,18 @@ class Session:
         root = Path(root)
         meta_path = root / "session.json"
         meta = _read_json(meta_path) if meta_path.is_file() else None
-        cfg = cfg if cfg is not None else FuseConfig(**{k: meta[k] for k in FIXED_FIELDS}) if meta else FuseConfig()
+        if cfg is None:
+            cfg = FuseConfig()
+            if meta is not None:
+                filters = cfg.stereo_filters.model_copy(update={k: meta.get(k, d) for k, d in
+                                                                FIXED_FILTER_FIELDS.items()})
+                cfg = FuseConfig(**{k: meta[k] for k in FIXED_FIELDS}, stereo_filters=filters)
         if meta is not None:
-            for k in FIXED_FIELDS:
-                if meta.get(k) != getattr(cfg, k):
-                    raise InputError(f"{meta_path}: the session was created with {k} = {meta.get(k)}, not "
-                                     f"{getattr(cfg, k)}; use another session folder")
+            fixed = fusion_settings(cfg)
+            for k, default in {**{k: None for k in FIXED_FIELDS}, **FIXED_FILTER_FIELDS}.items():
+                if meta.get(k, default) != fixed[k]:
+                    raise InputError(f"{meta_path}: the session was created with {k} = {meta.get(k, default)}, "
+                                     f"not {fixed[k]}; use another session folder")
         session = cls(root, cfg)
         if meta is None:
             return session       # nothing on disk yet: the first fuse creates the folder
@@ -238,13 +247,19 @@ class Session:
         if state.n < len(self.manifest["captures"]):
             self._catch_up(state)
 
+    def _new_cloud(self, state: dict[str, np.ndarray] | None = None) -> FusedCloud:
+        """An empty fused cloud on the session's grid and multi-view settings, or the one `state` saved."""
+        fixed = fusion_settings(self.cfg)
+        args = (fixed["fuse_voxel_m"], fixed["instance"])
+        kwargs = {"min_views": fixed["min_views"], "consistency_voxel_m": fixed["consistency_voxel_m"]}
+        return FusedCloud(*args, **kwargs) if state is None else FusedCloud.from_state(*args, state, **kwargs)
+
     def _load_state(self) -> _State:
-        cloud = FusedCloud(self.cfg.fuse_voxel_m, self.cfg.instance)
-        state = _State(cloud)
+        state = _State(self._new_cloud())
         path = self.root / "fused.npz"
         if path.is_file():
             with np.load(path) as z:
-                state.cloud = FusedCloud.from_state(self.cfg.fuse_voxel_m, self.cfg.instance, z)
+                state.cloud = self._new_cloud(z)
                 counts = z["obstacle_counts"]
                 state.obstacles = np.split(z["obstacles"], np.cumsum(counts)[:-1]) if len(counts) else []
         self._state = state
@@ -261,7 +276,7 @@ class Session:
     def rebuild(self) -> FusedCloud:
         """The fused cloud rebuilt from scratch from captures/ (and saved): the same bits as the incremental one."""
         with self._locked():
-            state = _State(FusedCloud(self.cfg.fuse_voxel_m, self.cfg.instance))
+            state = _State(self._new_cloud())
             self._catch_up(state)
             self._state = state
         return state.cloud
@@ -337,8 +352,7 @@ class Session:
         """First write into a folder: record the fusion settings (a later open checks them)."""
         meta = self.root / "session.json"
         if not meta.is_file():
-            write_json(meta, {"schema": SCHEMA, "schema_version": SCHEMA_VERSION,
-                              **{k: getattr(self.cfg, k) for k in FIXED_FIELDS}})
+            write_json(meta, {"schema": SCHEMA, "schema_version": SCHEMA_VERSION, **fusion_settings(self.cfg)})
 
     def _is_retry(self, capture_id: str) -> bool:
         """Is this the last capture again, with no plan since that asked to stay and re-capture?"""
@@ -439,7 +453,7 @@ class Session:
                     raise InputError(f"{self.root}: {step} captures; the acquisition of {n_views} views "
                                      f"(plan_view.views, or {planner.name}'s own count) is complete")
                 rng = self._planner_rng(cfg, planner.name, step)
-                ctx = plan_context(planner, step, n_views, centre, cfg.radius_m, self.cloud().points(), poses,
+                ctx = plan_context(planner, step, n_views, centre, cfg.radius_m, self.cloud().observed(), poses,
                                    reach, rng, cfg.options, completer or plan_completer(planner, cfg),
                                    self._intrinsics(), (self._state or self._load_state()).obstacles,
                                    threads=cfg.threads)
@@ -486,7 +500,7 @@ class Session:
     def _centre(self, cfg: PlanViewConfig) -> np.ndarray:
         if cfg.centre_m is not None:
             return np.asarray(cfg.centre_m, np.float64)
-        pts = self.cloud().points()
+        pts = self.cloud().observed()
         if len(pts) == 0:
             raise InputError("plan_view.centre_m: the plant point is needed while the session's cloud is empty")
         return 0.5 * (pts.xyz.min(axis=0) + pts.xyz.max(axis=0)).astype(np.float64)
@@ -517,6 +531,15 @@ class Session:
 
 
 # --- helpers ----------------------------------------------------------------------------------------------
+
+def fusion_settings(cfg: FuseConfig) -> dict[str, Any]:
+    """What a session fixes when it is created: the grid (`FIXED_FIELDS`) and the multi-view agreement that
+    applies to every capture (`stereo_filters.min_views`, 1 when the filters are off; a robot's depth is always
+    sensed, so, unlike in `run-nbv`, no capture is exempt)."""
+    f = cfg.stereo_filters
+    return {**{k: getattr(cfg, k) for k in FIXED_FIELDS}, "min_views": f.min_views if f.enabled else 1,
+            "consistency_voxel_m": f.consistency_voxel_m}
+
 
 def _read_json(path: Path) -> dict[str, Any]:
     try:

@@ -23,10 +23,12 @@ PLANT = "user:plant"
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    """run-nbv at the CI scale (160 × 90, 3 views; even:11 has its own 8) on one synthetic plant."""
+    """run-nbv at the CI scale (160 × 90, 3 views; even:11 has its own 8) on one synthetic plant. Multi-view
+    agreement is asked for, which ground-truth-depth episodes do not apply: the replays must not apply it either."""
     tmp = tmp_path_factory.mktemp("robot-run")
     ply = write_labeled_ply(tmp / "plant.ply", synthetic_plant())
     r = runner.invoke(app, ["run-nbv", "--config", CI, "--workers", "1", "--cache", str(tmp / "cache"),
+                            "--set", "nbv.stereo_filters.min_views=2",
                             "--plants", str(ply), "--planner", ",".join(PLANNERS), "--out", str(tmp / "run")])
     assert r.exit_code == 0, r.output
     return tmp / "run"

@@ -205,3 +205,31 @@ def test_a_stereo_pair_is_matched_with_sgbm_to_the_depth_of_its_shift(tmp_path):
     depth = np.load(tmp_path / "s" / "captures" / "0000" / "depth.npy")
     assert res.n_points > 1000
     assert abs(np.median(depth[depth > 0]) - 80 * 0.0381 / 6) < 0.01
+
+
+def test_multi_view_agreement_keeps_what_two_captures_share_and_is_fixed_per_session(tmp_path):
+    from sempnbv_cli.config.nbv import StereoFilters
+
+    cfg = FuseConfig(stereo_filters=StereoFilters(min_views=2))
+    a, b = capture(0), capture(0)
+    b["depth_m"] = b["depth_m"] + np.float32(2e-4)          # the same view again, a new capture
+    c = capture(3)
+    root = tmp_path / "s"
+    s = Session.open(root, cfg)
+    assert s.fuse(**a).fused_points == 0                     # one view alone agrees with nothing
+    # the planner sees the first view unfiltered, as in run-nbv
+    assert len(s.cloud().observed()) == len(s.cloud().points(kept_only=False)) > 100
+    assert s.plan(PlanViewConfig(planner="volumetric", use_arm=False)).moved
+    s.fuse(**b)
+    s.fuse(**c)
+    direct = FusedCloud(0.001, 1, min_views=2, consistency_voxel_m=cfg.stereo_filters.consistency_voxel_m)
+    for cap in (a, b, c):
+        direct.add(session_mod.target_points(cap["depth_m"], K, cap["T_world_cam"], cap["target_mask"],
+                                             cap["semantic"]))
+    assert 100 < len(direct) < len(direct.points(kept_only=False))
+    assert np.array_equal(s.cloud().points().xyz, direct.points().xyz)
+    reopened = Session.open(root)                            # the settings come from session.json
+    assert np.array_equal(reopened.cloud().points().xyz, direct.points().xyz)
+    assert np.array_equal(reopened.rebuild().points().xyz, direct.points().xyz)
+    with pytest.raises(InputError, match="min_views = 2, not 1"):
+        Session.open(root, FuseConfig())
