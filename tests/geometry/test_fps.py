@@ -44,3 +44,26 @@ def test_greedy_farthest_property_against_float64_brute_force():
 def test_empty():
     assert len(farthest_point_sampling(np.zeros((0, 3)), 10)) == 0
     assert len(farthest_point_sampling(np.zeros((5, 3)), 0)) == 0
+
+
+def test_the_picks_run_on_one_blas_thread_whatever_the_callers_setting(monkeypatch):
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import sempnbv_cli.geometry.fps as fps
+
+    xyz = np.random.default_rng(3).normal(size=(3000, 3))
+    with threadpool_limits(2, user_api="blas"):
+        threads = []
+        real_dot = np.dot
+
+        def dot(*args, **kwargs):
+            if not threads:
+                threads.extend(p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas")
+            return real_dot(*args, **kwargs)
+
+        monkeypatch.setattr(fps.np, "dot", dot)
+        picked = farthest_point_sampling(xyz, 200)
+        monkeypatch.setattr(fps.np, "dot", real_dot)
+        assert threads and set(threads) == {1}
+        assert [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"] == [2] * len(threads)
+    assert len(set(picked.tolist())) == 200
