@@ -8,7 +8,9 @@ Fills the blocks between `<!-- BEGIN NAME -->` and `<!-- END NAME -->` in README
   views to reach even-space-8, organ-aware vs whole-plant, completion ablation; and the budgets of the plants of
   kinds the library does not contain);
 - `stereo-real`: Table II on real photographs from eval-stereo's table2.json (default: the shipped model's,
-  `make eval-stereo-real`).
+  `make eval-stereo-real`);
+- `reproduction`: the GT vs stereo depth section of the committed paper reproduction (REPRODUCTION,
+  `make reproduce-paper`'s report.md, copied to docs/results/).
 A block whose inputs are missing is left as it is, with a line saying so on stderr.
 """
 
@@ -86,6 +88,14 @@ def planning_block(folder: Path) -> str | None:
     return text + f"\n\nFrom `{shown(folder)}/test/report.md` and `foreign/report.md` (`make eval-planning`)."
 
 
+def reproduction_block(report: Path) -> str | None:
+    """The paper reproduction's GT vs stereo depth section, or None when the report is missing."""
+    found = sections(report, ["Ground-truth vs stereo depth"])
+    if not found:
+        return None
+    return found[0] + f"\n\nFrom `{shown(report)}` (`make reproduce-paper`)."
+
+
 def fill(readme: str, name: str, body: str) -> str:
     """README text with block `name` replaced by `body`."""
     pat = re.compile(rf"(<!-- BEGIN {name} -->\n).*?(<!-- END {name} -->)", re.S)
@@ -116,11 +126,13 @@ def main() -> None:
     ap.add_argument("--planning", type=Path, default=ROOT / "docs" / "results" / "planning")
     ap.add_argument("--stereo-real", type=Path,
                     default=ROOT / "data" / "models" / "stereo_tiny_eval_real" / "table2.json")
+    ap.add_argument("--reproduction", type=Path, default=ROOT / "docs" / "results" / "report.md")
     ap.add_argument("--readme", type=Path, default=ROOT / "README.md")
     args = ap.parse_args()
     text = args.readme.read_text()
     for name, body in (("demo", demo_table(args.demo)), ("planning", planning_block(args.planning)),
-                       ("stereo-real", stereo_real_table(args.stereo_real))):
+                       ("stereo-real", stereo_real_table(args.stereo_real)),
+                       ("reproduction", reproduction_block(args.reproduction))):
         if body is None:
             print(f"readme_results: no inputs for the {name} block; left as it is", file=sys.stderr)
         else:
