@@ -351,19 +351,32 @@ def _stereo_depth(d: RunData) -> str | None:
     header = ["planner", "depth", "episodes"]
     for s in d.suffixes:
         header += [f"coverage {s} GT depth (%)", f"coverage {s} stereo (%)", f"change {s} (pp)"]
-    rows = []
+    quality = ["planner", "depth"]
+    for s in d.suffixes:
+        quality += [f"precision {s} GT depth (%)", f"precision {s} stereo (%)", f"F-score {s} GT depth (%)",
+                    f"F-score {s} stereo (%)", f"observed {s} GT depth", f"observed {s} stereo"]
+    rows, quality_rows = [], []
     for g, st in pairs:
         common = d.common(g, st)
         row = [g, st.split("@", 1)[1], str(len(common))]
+        quality_row = row[:2]
         for s in d.suffixes:
             a, b = d.values(g, f"coverage_{s}", common), d.values(st, f"coverage_{s}", common)
             row += [fmt_ci(a, 100.0), fmt_ci(b, 100.0), fmt_ci(b - a, 100.0)]
+            for key, scale, digits in ((f"precision_{s}", 100.0, 1), (f"fscore_{s}", 100.0, 1),
+                                       (f"observed_{s}", 1.0, 0)):
+                quality_row += [fmt_ci(d.values(g, key, common), scale, digits),
+                                fmt_ci(d.values(st, key, common), scale, digits)]
         rows.append(row)
+        quality_rows.append(quality_row)
     return ("## Ground-truth vs stereo depth\n\nThe same episodes (plant × seed) with the renderer's depth and with "
             "depth from stereo disparity of the rendered RGB pair (`@sgbm`: OpenCV SGBM; `@net`: the learned "
             "stereo model); segmentation is the renderer's in both. Change = stereo − GT in percentage points, "
             "mean ± 95 % CI over the common episodes. Stereo errors put points off the surface, so coverage of "
-            "the ground-truth voxels drops even where as many points are fused.\n\n" + md_table(header, rows))
+            "the ground-truth voxels drops even where as many points are fused.\n\n" + md_table(header, rows)
+            + "\n\nOn the same episodes: precision (the share of fused voxels within τ of the true surface), "
+            "F-score and observed voxels, GT depth beside stereo depth. More observed voxels with less coverage "
+            "is noise.\n\n" + md_table(quality, quality_rows))
 
 
 def _oracle(d: RunData, out: Path, figures: list[Path]) -> str | None:

@@ -46,6 +46,17 @@ def test_full_report_numbers(tmp_path):
     row = next(line for line in sd.splitlines() if line.startswith("| whole | sgbm |")).split("|")
     assert row[3].strip() == "4" and row[4].startswith(" 21.2") and row[5].startswith(" 16.2")
     assert row[6].startswith(" -5.0 ± ")
+    # and beside it precision, F-score and observed voxels: at the final view (k = 7 of 8) precision 2 mm is
+    # 0.9 − 0.2 − 0.01 · seed for both; F = 2PR / (P + R) with R = final / 4000; observed = final
+    q = next(line for line in sd.split("On the same episodes")[1].splitlines() if line.startswith("| whole | sgbm |"))
+    q = [c.strip() for c in q.strip("|").split("|")]
+
+    def f_mean(finals):
+        return 100 * sum(2 * (0.7 - 0.01 * seed) * (f / 4000) / (0.7 - 0.01 * seed + f / 4000)
+                         for f in finals for seed in (0, 1)) / (2 * len(finals))
+    assert q[2].startswith("69.5 ± ") and q[3].startswith("69.5 ± ")
+    assert q[4].startswith(f"{f_mean([1100, 600]):.1f} ± ") and q[5].startswith(f"{f_mean([880, 420]):.1f} ± ")
+    assert q[6].startswith("850 ± ") and q[7].startswith("650 ± ")
 
 
 def test_sections_without_data_are_left_out_with_a_note(tmp_path):
