@@ -207,6 +207,8 @@ class Session:
         if meta is not None:
             fixed = fusion_settings(cfg)
             for k, default in {**{k: None for k in FIXED_FIELDS}, **FIXED_FILTER_FIELDS}.items():
+                if k == "consistency_voxel_m" and fixed["min_views"] == 1:
+                    continue            # no cell is counted while every voxel is kept (min_views agreed above)
                 if meta.get(k, default) != fixed[k]:
                     raise InputError(f"{meta_path}: the session was created with {k} = {meta.get(k, default)}, "
                                      f"not {fixed[k]}; use another session folder")
