@@ -18,9 +18,9 @@ STEREO_GENERIC ?= runs/quick_stereo_generic
 STEREO_RUNS ?= runs/stereo
 STEREO_MODEL ?= data/models/stereo_tiny.pt
 STEREO_REAL ?= runs/stereo_real
-# `make reproduce-paper`: cpu (default: configs/quick.yaml; ≈ 2–2.5 h on 2 cores when its NBV episodes ran at
-# 480 × 270; at 1280 × 720 expect 5 h or more, the learned-stereo episodes alone being 384 views at 20–40 s
-# each on one core), ci (configs/ci.yaml, minutes) or
+# `make reproduce-paper`: cpu (default: configs/quick.yaml, NBV at 1280 × 720; on 2 cores ≈ 1 h 50 min with
+# MODELS=shipped, of which 72 min are the learned-stereo episodes, and ≈ 1.5 h more to build the datasets and
+# train), ci (configs/ci.yaml, minutes) or
 # paper (configs/paper.yaml, for a GPU or a cluster); everything goes under REPRODUCE_OUT.
 # MODELS=shipped: skip the datasets and the training and use the shipped models (data/models/) and their tables.
 SCALE ?= cpu

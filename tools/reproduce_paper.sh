@@ -18,8 +18,8 @@ ORGANS=whole,pred:r100,pred:r1000,pred:r10000,semp,stem,leaf,flower,oracle,volum
 case "$SCALE" in
   # CI: every stage in seconds (160 × 90 images, 3-view episodes, one epoch / two steps of training), 2 plants.
   ci) CONFIG=configs/ci.yaml; EVEN=even:38,even:11,even:4; NBV_ONLY=(--species B,IC); STEREO_STEPS=(); FINETUNE_STEPS=() ;;
-  # CPU (default): the quick configs (NBV at 1280 × 720: 5 h or more on 2 cores, see the Makefile); the paper's
-  # even-space sweep, every step 2 … 38 (3 … 40 images).
+  # CPU (default): the quick configs (NBV at 1280 × 720; times in the Makefile); the paper's even-space sweep,
+  # every step 2 … 38 (3 … 40 images).
   cpu) CONFIG=configs/quick.yaml; EVEN=$(seq -s, -f 'even:%g' 2 38)
        NBV_ONLY=(); STEREO_STEPS=(--steps 600); FINETUNE_STEPS=(--steps 1800) ;;
   # Paper scale (a GPU or a cluster): configs/paper.yaml.
