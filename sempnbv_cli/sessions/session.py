@@ -198,20 +198,21 @@ class Session:
         root = Path(root)
         meta_path = root / "session.json"
         meta = _read_json(meta_path) if meta_path.is_file() else None
+        # what the session was created with; a session.json from before multi-view fusion kept every voxel
+        recorded = {**FIXED_FILTER_FIELDS, **meta} if meta is not None else None
         if cfg is None:
             cfg = FuseConfig()
-            if meta is not None:
-                filters = cfg.stereo_filters.model_copy(update={k: meta.get(k, d) for k, d in
-                                                                FIXED_FILTER_FIELDS.items()})
-                cfg = FuseConfig(**{k: meta[k] for k in FIXED_FIELDS}, stereo_filters=filters)
-        if meta is not None:
+            if recorded is not None:
+                filters = cfg.stereo_filters.model_copy(update={k: recorded[k] for k in FIXED_FILTER_FIELDS})
+                cfg = FuseConfig(**{k: recorded[k] for k in FIXED_FIELDS}, stereo_filters=filters)
+        if recorded is not None:
             fixed = fusion_settings(cfg)
-            for k, default in {**{k: None for k in FIXED_FIELDS}, **FIXED_FILTER_FIELDS}.items():
+            for k, value in fixed.items():
                 if k == "consistency_voxel_m" and fixed["min_views"] == 1:
                     continue            # no cell is counted while every voxel is kept (min_views agreed above)
-                if meta.get(k, default) != fixed[k]:
-                    raise InputError(f"{meta_path}: the session was created with {k} = {meta.get(k, default)}, "
-                                     f"not {fixed[k]}; use another session folder")
+                if recorded.get(k) != value:
+                    raise InputError(f"{meta_path}: the session was created with {k} = {recorded.get(k)}, "
+                                     f"not {value}; use another session folder")
         session = cls(root, cfg)
         if meta is None:
             return session       # nothing on disk yet: the first fuse creates the folder
