@@ -28,7 +28,7 @@ MODELS ?= train
 REPRODUCE_OUT ?= runs/reproduce-$(SCALE)
 
 .PHONY: setup demo test test-all bench lint clean train-default train-default-stereo reproduce-paper eval-planning \
-	gain-audit eval-stereo-real
+	gain-audit organ-oracle eval-stereo-real
 
 setup: $(STAMP)
 
@@ -132,6 +132,14 @@ eval-planning: setup
 # docs/results/planning/gain_audit/report.md.
 gain-audit: setup
 	$(BIN)/python tools/gain_audit.py
+
+# What knowing the stems buys: the ground-truth oracle that weighs new stem voxels (oracle:stem) against
+# oracle:rich, test plants × 3 seeds, 8 views (≈ 25 min on 2 cores): docs/results/planning/organ_oracle/report.md.
+ORGAN_ORACLE_OUT ?= runs/organ-oracle/test
+organ-oracle: setup
+	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --seeds 3 --views 8 \
+		--planner oracle:rich,oracle:stem --out $(ORGAN_ORACLE_OUT)
+	$(BIN)/sempnbv compare $(ORGAN_ORACLE_OUT) --out docs/results/planning/organ_oracle
 
 lint: setup
 	$(BIN)/ruff check sempnbv_cli tests bench tools

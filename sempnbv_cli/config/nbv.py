@@ -43,6 +43,8 @@ class PlannerOptions(_Strict):
     volumetric_voxel_m: float = Field(0.005, gt=0.0, le=0.05, description="voxel size of the volumetric map")
     oracle_extra_candidates: int = Field(0, ge=0, le=2000,
                                          description="random hemisphere poses added to the oracle's grid")
+    oracle_stem_weight: float = Field(4.0, ge=1.0, le=100.0, description="oracle:stem: a new stem voxel counts "
+                                      "this much, any other new voxel 1 (the organ-aware oracle)")
     completer: CompleterMode = Field(
         "model", description="what the predictive planners get as P_p: the completion checkpoint (model), dense "
         "samples of the target's true surface (truth), or the observed cloud alone (none); a planner spec may "

@@ -149,10 +149,11 @@ class TargetCamera:
         q = o3d.core.Tensor(np.asarray(eyes_xyz, np.float32).reshape(-1, 3))
         return self._clearance_scene.compute_distance(q).numpy().astype(np.float64)
 
-    def simulate_capture(self, T_world_cam: np.ndarray) -> np.ndarray:
-        """The oracle's probe: target points (N,3) float64 world that this pose would capture (ground truth:
-        the oracle is an upper reference, so it knows the geometry whatever the sensor)."""
-        return self.capture_gt(T_world_cam).xyz.astype(np.float64)
+    def simulate_capture(self, T_world_cam: np.ndarray) -> LabeledPoints:
+        """The oracle's probe: the labelled target points (world frame) that this pose would capture (ground
+        truth: the oracle is an upper reference, so it knows the geometry and the organs whatever the sensor).
+        The returned cloud must not be modified."""
+        return self.capture_gt(T_world_cam)
 
     def forget(self, keep: list[np.ndarray] | None = None) -> None:
         """Drop memoised captures (all, or all but the poses in `keep`) to bound memory."""

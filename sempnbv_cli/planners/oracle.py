@@ -2,6 +2,8 @@
 
 `oracle:rich` scores SimNBV's rich candidates instead (3 distances × the grid directions), with the same
 clearance rule taken against the true plant meshes, so that the distance-choosing planner has a fair anchor.
+`oracle:stem` is `oracle:rich` with a new stem voxel counting `options.oracle_stem_weight`: the anchor of an
+organ-aware planner, what knowing where the stems are would buy.
 
 Candidates: the 80 poses of the paper's even-space grid, the top-down view and
 `options.oracle_extra_candidates` random hemisphere poses (drawn once per episode), all looking at the
@@ -19,6 +21,7 @@ import time
 import numpy as np
 
 from sempnbv_cli.config.nbv import PlannerOptions
+from sempnbv_cli.geometry.types import STEM
 from sempnbv_cli.geometry.voxels import unique_voxel_keys
 from sempnbv_cli.planners.base import PlanContext, PlanResult
 from sempnbv_cli.planners.candidates import admissible_rich
@@ -30,8 +33,9 @@ DEFAULT_VOXEL_M = 0.002
 
 
 def _parse_voxel_m(arg: str | None) -> float:
-    """Oracle spec argument: the scoring voxel in mm ('2', '5mm'); default 2 mm ('rich' selects the candidates)."""
-    if arg in (None, "", "rich"):
+    """Oracle spec argument: the scoring voxel in mm ('2', '5mm'); default 2 mm ('rich' and 'stem' select the
+    candidates and the weights)."""
+    if arg in (None, "", "rich", "stem"):
         return DEFAULT_VOXEL_M
     try:
         mm = float(arg.removesuffix("mm"))
@@ -64,7 +68,8 @@ def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions) -> tuple[n
 
 
 class OraclePlanner:
-    """Greedy ground-truth coverage over a dense candidate set (spec `oracle`, or `oracle:5` for 5 mm voxels)."""
+    """Greedy ground-truth coverage over a dense candidate set (spec `oracle`, or `oracle:5` for 5 mm voxels;
+    `oracle:rich` over the rich candidates; `oracle:stem` there with stem voxels weighted)."""
 
     needs_completer = False
     needs_ground_truth = True
@@ -74,15 +79,19 @@ class OraclePlanner:
         self.options = options or PlannerOptions()
         #: `oracle:rich`: the rich candidates of distance and direction (as SimNBV), with the clearance taken
         #: against the true plant meshes
-        self.rich = arg == "rich"
-        self.name = ("oracle:rich" if self.rich else "oracle" if self.voxel_m == DEFAULT_VOXEL_M
+        self.rich = arg in ("rich", "stem")
+        #: what a new stem voxel counts (1 but for `oracle:stem`)
+        self.stem_weight = self.options.oracle_stem_weight if arg == "stem" else 1.0
+        self.name = (f"oracle:{arg}" if self.rich else "oracle" if self.voxel_m == DEFAULT_VOXEL_M
                      else f"oracle:{round(self.voxel_m * 1000, 3):g}")
         #: the candidate set (K,4,4), labels and reachability (K,) bool, fixed at the first plan of the episode
         self.poses: np.ndarray | None = None
         self.labels: list[str] = []
         self.reachable: np.ndarray | None = None
-        #: per candidate: sorted unique voxel keys of its GT capture (filled lazily, once per episode)
+        #: per candidate: sorted unique voxel keys of its GT capture, and of its stem points when stems weigh more
+        #: (filled lazily, once per episode)
         self._keys: dict[int, np.ndarray] = {}
+        self._stem_keys: dict[int, np.ndarray] = {}
         #: seconds spent in ground-truth captures this episode (part of the "other" timing)
         self.simulate_s = 0.0
 
@@ -98,13 +107,27 @@ class OraclePlanner:
         self.reachable = np.array([bool(ok and ctx.is_reachable(T)) for T, ok in zip(self.poses, admissible)])
 
     def capture_keys(self, i: int, ctx: PlanContext) -> np.ndarray:
-        """Voxel keys of what candidate i would capture (cached per episode)."""
+        """Voxel keys of what candidate i would capture (cached per episode; with weighted stems, also the keys
+        of its stem points)."""
         if i not in self._keys:
             t0 = time.perf_counter()
-            xyz = np.asarray(ctx.simulate_capture(self.poses[i]), float).reshape(-1, 3)
+            pts = ctx.simulate_capture(self.poses[i])
+            xyz = np.asarray(pts.xyz, np.float64).reshape(-1, 3)
             self._keys[i] = unique_voxel_keys(xyz, self.voxel_m)
+            if self.stem_weight != 1.0:
+                self._stem_keys[i] = unique_voxel_keys(xyz[np.asarray(pts.semantic) == STEM], self.voxel_m)
             self.simulate_s += time.perf_counter() - t0
         return self._keys[i]
+
+    def gain(self, i: int, ctx: PlanContext, observed: np.ndarray) -> float:
+        """Candidate i's new voxels over the sorted unique `observed` keys, a new stem voxel counting
+        `stem_weight` (a voxel holding stem and other points counts as stem)."""
+        k = self.capture_keys(i, ctx)
+        new = len(k) - int(np.isin(k, observed, assume_unique=True).sum())
+        if self.stem_weight == 1.0:
+            return new
+        s = self._stem_keys[i]
+        return new + (self.stem_weight - 1.0) * (len(s) - int(np.isin(s, observed, assume_unique=True).sum()))
 
     def plan(self, ctx: PlanContext) -> PlanResult:
         if ctx.simulate_capture is None:
@@ -113,10 +136,9 @@ class OraclePlanner:
         self._ensure_candidates(ctx)
         t1 = time.perf_counter()
         observed = unique_voxel_keys(ctx.observed.xyz, self.voxel_m)
-        gains: list[int | None] = [None] * len(self.poses)
+        gains: list[float | None] = [None] * len(self.poses)
         for i in np.flatnonzero(self.reachable):
-            k = self.capture_keys(int(i), ctx)
-            gains[i] = int(len(k) - np.isin(k, observed, assume_unique=True).sum())
+            gains[i] = self.gain(int(i), ctx, observed)
         t2 = time.perf_counter()
         info = {"voxel_m": self.voxel_m, "n_candidates": len(self.poses), "n_reachable": int(self.reachable.sum()),
                 "gains": gains, "simulate_s_total": self.simulate_s}

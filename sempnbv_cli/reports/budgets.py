@@ -34,6 +34,8 @@ BUDGETS = (3, 5, 8, 12)
 EVEN_AT = {3: "even:38", 5: "even:16", 8: "even:11", 12: "even:7"}
 ORACLES = ("oracle", "oracle:rich")
 RICH_ORACLE = "oracle:rich"
+#: the organ-aware oracle: oracle:rich with stem voxels weighted
+STEM_ORACLE = "oracle:stem"
 ORGANS = ("stem", "leaf", "flower")
 #: Completers of the ablation switch, the model first (the reference of the paired differences).
 COMPLETERS = ("model", "truth", "none")
@@ -185,8 +187,8 @@ def _quality(d: RunData) -> str | None:
 
 
 def _organ_vs_whole(d: RunData) -> str | None:
-    pairs = [(q.replace(":whole", "", 1), q) for q in d.planners if ":whole" in q]
-    pairs = [(a, b) for a, b in pairs if a in d.final]
+    pairs = [(q.replace(":whole", "", 1), q) for q in d.planners if ":whole" in q] + [(STEM_ORACLE, RICH_ORACLE)]
+    pairs = [(a, b) for a, b in pairs if a in d.final and b in d.final]
     if not pairs:
         return None
     s = _main_suffix(d)
@@ -200,8 +202,9 @@ def _organ_vs_whole(d: RunData) -> str | None:
     header = ["organ-aware", "whole-plant", f"stem {s} (%)", f"stem {s}, whole-plant (%)", "stem difference (pp)",
               f"coverage {s} (%)", f"coverage {s}, whole-plant (%)", "coverage difference (pp)"]
     return ("## Organ-aware vs whole-plant planning\n\nAt 8 views: stem coverage and whole-plant GT coverage of "
-            "each organ-aware planner and its whole-plant variant (`:whole`), mean ± 95 % CI; difference = "
-            "organ-aware − whole-plant, paired by plant and seed.\n\n" + md_table(header, rows))
+            "each organ-aware planner and its whole-plant variant (`:whole`; the ground-truth oracle that weighs "
+            "stems, `oracle:stem`, against `oracle:rich`), mean ± 95 % CI; difference = organ-aware − whole-plant, "
+            "paired by plant and seed.\n\n" + md_table(header, rows))
 
 
 def _ablation(d: RunData) -> str | None:

@@ -40,7 +40,7 @@ def test_constant_disparity_puts_every_target_pixel_at_fx_b_over_d():
     np.testing.assert_allclose(z_cam, intr.fx * STEREO_BASELINE_M / 20.0, rtol=1e-5)
     np.testing.assert_array_equal(np.sort(sensed.semantic), np.sort(truth.semantic))
     assert cam.capture(T) is sensed and len(calls) == 1     # memoised
-    assert np.allclose(cam.simulate_capture(T), truth.xyz)  # the oracle probes ground truth
+    assert cam.simulate_capture(T) is truth                 # the oracle probes ground truth, organs included
 
 
 def test_holes_and_far_disparities_drop_pixels_and_noise_is_seeded_by_pose():

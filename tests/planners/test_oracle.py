@@ -21,10 +21,12 @@ def _ellipsoid(n, seed=0):
 
 
 GT_XYZ, GT_NORMALS = _ellipsoid(6000)
+#: the bottom cap is "stem", the rest "leaf"
+GT_SEMANTIC = np.where(GT_XYZ[:, 2] < CENTRE[2] - 0.05, 1, 2).astype(np.uint8)
 
 
 class FakeCapture:
-    """Ground-truth probe: the ellipsoid points facing the camera; counts calls."""
+    """Ground-truth probe: the labelled ellipsoid points facing the camera; counts calls."""
 
     def __init__(self):
         self.calls = 0
@@ -32,7 +34,7 @@ class FakeCapture:
     def __call__(self, T):
         self.calls += 1
         facing = np.einsum("ij,ij->i", GT_NORMALS, T[:3, 3] - GT_XYZ) > 0
-        return GT_XYZ[facing]
+        return LabeledPoints(GT_XYZ[facing], GT_SEMANTIC[facing], np.ones(int(facing.sum()), np.uint16))
 
 
 def _labeled(xyz):
@@ -49,14 +51,21 @@ def _voxels(xyz, v=0.002):
     return set(map(tuple, np.floor(np.asarray(xyz, np.float64) / v).astype(int).tolist()))
 
 
-def _brute_force_gains(planner, observed_xyz, capture):
+def _brute_force_gains(planner, observed_xyz, capture, stem_weight=1.0):
+    """Per reachable candidate: its new voxels, a new voxel holding a stem point counting stem_weight."""
     seen = _voxels(np.asarray(observed_xyz, np.float32))
-    return {i: len(_voxels(capture(T)) - seen) for i, T in enumerate(planner.poses) if planner.reachable[i]}
+    gains = {}
+    for i, T in enumerate(planner.poses):
+        if planner.reachable[i]:
+            pts = capture(T)
+            stem = _voxels(pts.xyz[pts.semantic == 1]) - seen
+            gains[i] = len(_voxels(pts.xyz) - seen - stem) + stem_weight * len(stem)
+    return gains
 
 
 def test_oracle_step_is_optimal_over_its_candidates():
     capture, top = FakeCapture(), top_down_pose(CENTRE)
-    observed = capture(top)
+    observed = capture(top).xyz
     planner = OraclePlanner(None, PlannerOptions())
     r = planner.plan(_ctx(observed, top[None], capture))
     assert planner.needs_ground_truth and not planner.needs_completer
@@ -71,7 +80,7 @@ def test_oracle_step_is_optimal_over_its_candidates():
 
 def test_oracle_skips_unreachable_candidates():
     capture, top = FakeCapture(), top_down_pose(CENTRE)
-    observed = capture(top)
+    observed = capture(top).xyz
     best = OraclePlanner(None, PlannerOptions()).plan(_ctx(observed, top[None], capture)).T_world_cam
 
     def not_best(T):
@@ -89,14 +98,14 @@ def test_oracle_skips_unreachable_candidates():
 def test_greedy_episode_optimal_each_step_cached_and_bounded():
     capture, top = FakeCapture(), top_down_pose(CENTRE)
     planner = OraclePlanner(None, PlannerOptions(oracle_extra_candidates=20))
-    observed, captured = capture(top), [top]
+    observed, captured = capture(top).xyz, [top]
     gt = _voxels(GT_XYZ)
     curve = [len(_voxels(observed) & gt) / len(gt)]
     for _ in range(3):
         r = planner.plan(_ctx(observed, captured, capture))
         brute = _brute_force_gains(planner, observed, capture)
         assert r.info["best_gain"] == max(brute.values())     # no candidate adds more GT voxels
-        observed = np.concatenate([observed, capture(r.T_world_cam)])
+        observed = np.concatenate([observed, capture(r.T_world_cam).xyz])
         captured.append(r.T_world_cam)
         curve.append(len(_voxels(observed) & gt) / len(gt))
     assert r.info["n_candidates"] == 101
@@ -110,6 +119,26 @@ def test_greedy_episode_optimal_each_step_cached_and_bounded():
     before = capture.calls
     planner.plan(_ctx(observed, captured, capture))
     assert capture.calls == before
+
+
+def test_stem_oracle_weighs_new_stem_voxels():
+    capture, top = FakeCapture(), top_down_pose(CENTRE)
+    observed = capture(top).xyz
+    ctx = _ctx(observed, top[None], capture)
+    ctx.true_clearance_m = lambda eyes: np.linalg.norm(eyes - CENTRE, axis=1) - AXES_M.max()
+    plain, stem = OraclePlanner("rich", PlannerOptions()), OraclePlanner("stem", PlannerOptions(oracle_stem_weight=5))
+    rp, rs = plain.plan(ctx), stem.plan(ctx)
+    assert stem.name == "oracle:stem" and stem.stem_weight == 5 and plain.stem_weight == 1
+    np.testing.assert_array_equal(stem.poses, plain.poses)     # the rich candidates and clearance of oracle:rich
+    for planner, res, w in ((plain, rp, 1.0), (stem, rs, 5.0)):
+        brute = _brute_force_gains(planner, observed, capture, w)
+        assert [res.info["gains"][i] for i in sorted(brute)] == pytest.approx([brute[i] for i in sorted(brute)])
+        assert res.info["best_gain"] == pytest.approx(max(brute.values()))
+    stem_gain = _brute_force_gains(stem, observed, capture, 1e6)
+    whole_gain = _brute_force_gains(stem, observed, capture)
+    # the stem oracle gives up whole-plant voxels for stem ones: its pick sees more of the stem cap
+    assert stem_gain[rs.info["best_index"]] > stem_gain[rp.info["best_index"]]
+    assert whole_gain[rs.info["best_index"]] < whole_gain[rp.info["best_index"]]
 
 
 def test_oracle_arguments():

@@ -155,7 +155,8 @@ def test_rich_oracle_scores_only_poses_clear_of_the_true_plant():
 
     def capture(T):        # the true surface points facing the camera
         eye = T[:3, 3]
-        return sphere[np.einsum("nj,nj->n", sphere - CENTRE, eye - sphere) > 0]
+        facing = sphere[np.einsum("nj,nj->n", sphere - CENTRE, eye - sphere) > 0]
+        return LabeledPoints(facing, np.full(len(facing), 2), np.ones(len(facing)))
 
     ctx = _context(observed, np.zeros((0, 3)))
     ctx.simulate_capture, ctx.true_clearance_m = capture, clearance

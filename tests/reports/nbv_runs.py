@@ -11,14 +11,15 @@ FINAL = {
     "pred:r100": {"boxwood": 1010, "taro": 505}, "oracle": {"boxwood": 1300, "taro": 700},
     "whole@sgbm": {"boxwood": 880, "taro": 420},
     "even:16": {"boxwood": 900, "taro": 450}, "even:7": {"boxwood": 1100, "taro": 560},
-    "oracle:rich": {"boxwood": 1500, "taro": 800}, "sim": {"boxwood": 1400, "taro": 750},
+    "oracle:rich": {"boxwood": 1500, "taro": 800}, "oracle:stem": {"boxwood": 1480, "taro": 790},
+    "sim": {"boxwood": 1400, "taro": 750},
     "sim:whole": {"boxwood": 1380, "taro": 760}, "sim/truth": {"boxwood": 1450, "taro": 780},
     "whole/truth": {"boxwood": 1150, "taro": 620}, "whole/none": {"boxwood": 1050, "taro": 580},
 }
-VIEWS = {"even:4": 20, "even:38": 3, "even:27": 3, "even:16": 5, "even:7": 12, "oracle:rich": 12, "sim": 12,
-         "sim:whole": 12, "sim/truth": 12}
+VIEWS = {"even:4": 20, "even:38": 3, "even:27": 3, "even:16": 5, "even:7": 12, "oracle:rich": 12, "oracle:stem": 12,
+         "sim": 12, "sim:whole": 12, "sim/truth": 12}
 #: stem coverage = factor × whole-plant coverage (leaf 1.1 ×, flower 0.9 × on taro only, which has flowers).
-STEM = {"sim": 0.7, "sim/truth": 0.75}
+STEM = {"sim": 0.7, "sim/truth": 0.75, "oracle:stem": 0.8}
 #: the sim planners' stopping rule fires from this step (0-based) on, per species; seed 1 one view later.
 STOP_STEP = {"boxwood": 5, "taro": 9}
 

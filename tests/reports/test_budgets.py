@@ -12,7 +12,7 @@ from scipy import stats
 from sempnbv_cli.reports.nbv import write_report
 
 PLANNERS = ["even:38", "even:16", "even:11", "even:7", "whole", "whole/truth", "whole/none", "semp", "oracle",
-            "oracle:rich", "sim", "sim:whole", "sim/truth"]
+            "oracle:rich", "oracle:stem", "sim", "sim:whole", "sim/truth"]
 
 
 def _rows(path):
@@ -130,8 +130,10 @@ def test_reconstruction_quality_and_organ_aware_vs_whole_plant(report):
         assert len(flower) == 2 and _cell(md, title, p, "flower coverage 2mm") == _ci_text(flower)
     title = "Organ-aware vs whole-plant planning"
     for key, col in (("coverage_stem_2mm", "stem difference (pp)"), ("coverage_2mm", "coverage difference (pp)")):
-        diff = _paired(_at(steps, "sim", key, 8), _at(steps, "sim:whole", key, 8))
-        assert _cell(md, title, "sim", col) == _ci_text([100 * v for v in diff])
+        for aware, whole in (("sim", "sim:whole"), ("oracle:stem", "oracle:rich")):
+            diff = _paired(_at(steps, aware, key, 8), _at(steps, whole, key, 8))
+            assert _cell(md, title, aware, col) == _ci_text([100 * v for v in diff])
+    assert _cell(md, title, "oracle:stem", "whole-plant") == "oracle:rich"
     # by hand, stem at 8 of 12 views: (0.7 · 1400 − 0.5 · 1380) · 8/12 / 40 = 4.833 pp (boxwood), 2.417 (taro)
     assert _cell(md, title, "sim", "stem difference (pp)").startswith("3.6 ± ")
 

@@ -1,0 +1,3 @@
+compare:
+  runs:
+  - runs/organ-oracle/test
