@@ -134,7 +134,7 @@ gain-audit: setup
 	$(BIN)/python tools/gain_audit.py
 
 # What knowing the stems buys: the ground-truth oracle that weighs new stem voxels (oracle:stem) against
-# oracle:rich, test plants × 3 seeds, 8 views (≈ 25 min on 2 cores): docs/results/planning/organ_oracle/report.md.
+# oracle:rich, test plants × 3 seeds, 8 views (≈ 20 min on 2 cores): docs/results/planning/organ_oracle/report.md.
 ORGAN_ORACLE_OUT ?= runs/organ-oracle/test
 organ-oracle: setup
 	$(BIN)/sempnbv run-nbv --config configs/quick.yaml --scene test --seeds 3 --views 8 \
