@@ -77,8 +77,8 @@ class OraclePlanner:
     def __init__(self, arg: str | None = None, options: PlannerOptions | None = None) -> None:
         self.voxel_m = _parse_voxel_m(arg)
         self.options = options or PlannerOptions()
-        #: `oracle:rich`: the rich candidates of distance and direction (as SimNBV), with the clearance taken
-        #: against the true plant meshes
+        #: `oracle:rich` and `oracle:stem`: the rich candidates of distance and direction (as SimNBV), with the
+        #: clearance taken against the true plant meshes
         self.rich = arg in ("rich", "stem")
         #: what a new stem voxel counts (1 but for `oracle:stem`)
         self.stem_weight = self.options.oracle_stem_weight if arg == "stem" else 1.0
