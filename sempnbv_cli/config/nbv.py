@@ -63,6 +63,10 @@ class PlannerOptions(_Strict):
     sim_missing_aims: int = Field(0, ge=0, le=8, description="sim planner: aim points besides the plant point, the "
                                   "centroids of this many weighted clusters of what is still missing (each adds "
                                   "the full set of directions × radii; oracle:rich keeps the plant point alone)")
+    sim_organ_source: Literal["observed", "completer"] = Field(
+        "observed", description="sim planner: a predicted target's organ: that of its nearest observed voxel "
+        "(observed), or the completer's own label where it has one (completer: --completer truth knows the true "
+        "organs; the ablation of a completion that predicts organ labels)")
     sim_organ_weight_max: float = Field(4.0, ge=1.0, le=100.0, description="sim planner: organ weights are clipped "
                                         "to 1/this … this")
     sim_predicted_voxel_m: float = Field(0.002, gt=0.0, le=0.02, description="sim planner: voxel of the "

@@ -8,6 +8,8 @@ All three have the `predict(points_xyz (N,3) m world, organ=None) → (P,3) floa
 call; `organ` (1 stem, 2 leaf, 3 flower) says that the input is one organ's cloud. It is explicit because no
 share of the input can tell: a whole plant's input may hold under 1 % stem points (or none yet) while an
 organ's own segment may hold over 10 % of points nearest another organ at the junctions.
+`truth` also knows the organs of its surface (`organs(xyz)`), which SimNBV can use with `sim_organ_source:
+completer`: the ablation of a completion that predicts organ labels.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from sempnbv_cli.geometry.types import LabeledPoints
 from sempnbv_cli.geometry.voxels import first_per_voxel
@@ -40,6 +43,16 @@ class TruthCompleter:
         for label in np.unique(semantic):
             own = xyz[semantic == label]
             self.organ_xyz[int(label)] = own[first_per_voxel(own, voxel_m)].astype(np.float32)
+        self._organ_tree: tuple[cKDTree, np.ndarray] | None = None
+
+    def organs(self, points_xyz: np.ndarray) -> np.ndarray:
+        """The organ id (N,) int64 of each point (N,3) m: that of its nearest true sample (of `organ_xyz`)."""
+        if self._organ_tree is None:
+            labels = np.concatenate([np.full(len(v), k, np.int64) for k, v in self.organ_xyz.items()])
+            self._organ_tree = (cKDTree(np.vstack(list(self.organ_xyz.values()))), labels)
+        tree, labels = self._organ_tree
+        pts = np.asarray(points_xyz, np.float64).reshape(-1, 3)
+        return labels[tree.query(pts)[1]] if len(pts) else np.zeros(0, np.int64)
 
     def predict(self, points_xyz: np.ndarray, organ: int | None = None) -> np.ndarray:
         if organ is None:

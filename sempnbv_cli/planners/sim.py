@@ -245,10 +245,15 @@ def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptio
     if len(xyz) and len(occ_xyz):
         occ_tree = cKDTree(occ_xyz)
         nearest = occ_tree.query(xyz)[1]
-        lookup = np.zeros(int(occ_sem.max()) + 1)
+        organ = occ_sem[nearest].astype(np.int64)
+        organs_of = getattr(ctx.completer, "organs", None)
+        if options.sim_organ_source == "completer" and organs_of is not None and len(pred):
+            organ[len(frontier):] = organs_of(pred)
+        # an organ that the completer names but nothing observed yet is the rarest: it gets the largest weight
+        lookup = np.full(int(max(occ_sem.max(), organ.max())) + 1,
+                         options.sim_organ_weight_max if organ_exponent > 0 else 1.0)
         for label, w in organ_weights(occ_sem, organ_exponent, options.sim_organ_weight_max).items():
             lookup[label] = w
-        organ = occ_sem[nearest].astype(np.int64)
         weight = weight * lookup[organ]
         # normals only of the occupied voxels that some target is nearest to
         used, back = np.unique(nearest, return_inverse=True)

@@ -339,3 +339,37 @@ def test_predicted_blockers_are_the_prediction_voxels_outside_the_observed_map_v
     expected = np.unique(pack_voxel_indices(fine)[~np.isin(coarse_key, occupied)])
     np.testing.assert_array_equal(keys, expected)
     assert 0 < len(keys) < len(np.unique(pack_voxel_indices(fine)))
+
+
+def test_a_completer_that_knows_the_organs_labels_the_predicted_targets():
+    """With `sim_organ_source: completer`, a predicted target takes the organ of the nearest true sample of the
+    truth completer (an independent k-d tree here), and an organ that nothing observed yet gets the largest
+    weight; by default it takes the organ of its nearest observed voxel (all leaf here)."""
+    from scipy.spatial import cKDTree
+
+    from sempnbv_cli.planners.sim import find_targets
+
+    truth_labels = np.where(SPHERE[:, 2] < CENTRE[2] - 0.04, 1, 2).astype(np.uint8)    # the bottom cap is stem
+    truth = TruthCompleter(LabeledPoints(SPHERE, truth_labels, np.ones(len(SPHERE), np.uint16)))
+    # the truth completer keeps one sample per 2 mm voxel, so compare away from the border between the organs
+    clear = np.abs(SPHERE[:, 2] - (CENTRE[2] - 0.04)) > 0.004
+    np.testing.assert_array_equal(truth.organs(SPHERE[clear]), truth_labels[clear])
+    observed = _top_down_seen()
+    ctx = _context(observed, None, completer=truth)
+    prediction = SimNBVPlanner().predict(observed, truth)
+    ctx.options = PlannerOptions()
+    default = find_targets(ctx, prediction, ctx.options, 1.0)
+    assert (default.organ == 2).all()
+    ctx.options = PlannerOptions(sim_organ_source="completer")
+    targets = find_targets(ctx, prediction, ctx.options, 1.0)
+    pred = slice(targets.n_frontier, None)
+    expected = truth_labels[cKDTree(SPHERE).query(targets.xyz[pred])[1]]
+    away = np.abs(targets.xyz[pred][:, 2] - (CENTRE[2] - 0.04)) > 0.004
+    np.testing.assert_array_equal(targets.organ[pred][away], expected[away])
+    assert (expected == 1).sum() > 50 and (expected == 2).sum() > 50
+    assert (targets.organ[:targets.n_frontier] == 2).all()
+    w_max = PlannerOptions().sim_organ_weight_max
+    organ = targets.organ[pred]
+    np.testing.assert_allclose(targets.weight[pred][organ == 1], w_max)
+    np.testing.assert_allclose(targets.weight[pred][organ == 2], 1.0)
+    np.testing.assert_array_equal(targets.xyz, default.xyz)
