@@ -40,9 +40,9 @@ class PlanContext:
     options: PlannerOptions = field(default_factory=PlannerOptions)
     #: completion model (`Completer`) for pred/whole/semp; None for planners that do not predict.
     completer: Any | None = None
-    #: ground-truth probe for the oracle only: pose → the labelled target-plant points (`LabeledPoints`, world
-    #: frame) that this pose would capture. Other planners must not use it.
-    simulate_capture: Callable[[np.ndarray], Any] | None = None
+    #: ground-truth probe for the oracle only: pose → the labelled target-plant points (world frame) that this
+    #: pose would capture. Other planners must not use it.
+    simulate_capture: Callable[[np.ndarray], LabeledPoints] | None = None
     #: the episode camera (`sensors.intrinsics.CameraIntrinsics`), for planners that simulate a capture.
     intrinsics: Any | None = None
     #: the neighbouring plants' points measured so far (N,3) float64 world, 5 mm voxels: obstacles.
