@@ -19,6 +19,7 @@ import torch
 
 from sempnbv_cli.datasets.torch_h5 import H5SplitDataset
 from sempnbv_cli.errors import InputError
+from sempnbv_cli.geometry.pointsets import even_indices
 from sempnbv_cli.io.hdf5 import COMPLETION, decode, open_dataset, split_length
 
 #: Points fed to AdaPoinTr.
@@ -113,8 +114,7 @@ class CompletionH5Dataset(H5SplitDataset):
         keep = set(classes) if classes is not None else None
         self.rows = [i for i, c in enumerate(cls) if keep is None or c in keep]
         if max_pairs is not None and len(self.rows) > max_pairs:
-            pick = np.unique(np.linspace(0, len(self.rows) - 1, max_pairs).round().astype(int))
-            self.rows = [self.rows[k] for k in pick]
+            self.rows = [self.rows[k] for k in even_indices(len(self.rows), max_pairs)]
         self.classes = [cls[i] for i in self.rows]
 
     def read(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -21,6 +21,7 @@ import torch
 
 from sempnbv_cli.datasets.torch_h5 import H5SplitDataset
 from sempnbv_cli.errors import InputError
+from sempnbv_cli.geometry.pointsets import even_indices
 from sempnbv_cli.io.hdf5 import STEREO, decode, open_dataset, split_length
 
 #: ITU-R 601 luma weights (torchvision's grayscale), RGB order.
@@ -82,8 +83,7 @@ def holdout_rows(scenes: list[str], n_val: int, seed: int) -> tuple[list[int], l
         held.add(names[k])
         count += sum(1 for s in scenes if s == names[k])
     val_all = [i for i, s in enumerate(scenes) if s in held]
-    pick = np.unique(np.linspace(0, len(val_all) - 1, min(n_val, len(val_all))).round().astype(int))
-    return [i for i, s in enumerate(scenes) if s not in held], [val_all[k] for k in pick]
+    return [i for i, s in enumerate(scenes) if s not in held], [val_all[k] for k in even_indices(len(val_all), n_val)]
 
 
 class StereoH5Dataset(H5SplitDataset):

@@ -9,6 +9,12 @@ import numpy as np
 from sempnbv_cli.geometry.types import LabeledPoints
 
 
+def even_indices(n: int, m: int) -> np.ndarray:
+    """m evenly spread indices (m,) int64 of 0 … n−1, first and last included; all n of them when n ≤ m. Where a
+    stage keeps a fixed share of rows or points, so that what it keeps covers the whole range deterministically."""
+    return np.arange(n, dtype=np.int64) if n <= m else np.linspace(0, n - 1, m).round().astype(np.int64)
+
+
 def select_points(points: LabeledPoints, index: np.ndarray) -> LabeledPoints:
     """The subset given by a boolean mask (N,) or an integer index array."""
     rgb = points.rgb[index] if points.rgb is not None else None

@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.backproject import pixel_indices_batch
+from sempnbv_cli.geometry.pointsets import even_indices
 from sempnbv_cli.geometry.voxels import (
     OBSTACLE_VOXEL_M,
     majority_per_group,
@@ -267,11 +268,6 @@ def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptio
     return Targets(xyz, weight, normals, tolerance, omap, blockers, pred, len(frontier), len(pred), organ)
 
 
-def subsample(n: int, m: int) -> np.ndarray:
-    """m evenly spread indices of 0 … n−1 (all of them if n ≤ m)."""
-    return np.arange(n) if n <= m else np.linspace(0, n - 1, m).round().astype(np.int64)
-
-
 def ranked_gains(cands: RichCandidates, targets: Targets, intr: CameraIntrinsics, options: PlannerOptions
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Candidates best first (K,) int and their gains (K,): every candidate scored on `SIM_COARSE_TARGETS`
@@ -303,7 +299,7 @@ def simulated_gain(cands: RichCandidates, targets: Targets, intr: CameraIntrinsi
     `max_targets` targets, scaled back to all of them."""
     if len(cands) == 0 or len(targets.xyz) == 0:
         return np.zeros(len(cands))
-    pick = subsample(len(targets.xyz), max_targets)
+    pick = even_indices(len(targets.xyz), max_targets)
     t_xyz, t_w, t_n = targets.xyz[pick], targets.weight[pick], targets.normal[pick]
     seen, depth = simulated_visibility(cands, targets, intr, pick)
     # |(t − e) · n| / |t − e| for every candidate e and target t, from inner products (no (C,T,3) array)

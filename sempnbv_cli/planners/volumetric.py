@@ -23,6 +23,7 @@ import numpy as np
 import open3d as o3d
 
 from sempnbv_cli.config.nbv import PlannerOptions
+from sempnbv_cli.geometry.pointsets import even_indices
 from sempnbv_cli.geometry.voxels import pack_voxel_indices, unpack_voxel_keys, voxel_indices
 from sempnbv_cli.planners.base import PlanContext, PlanResult, first_reachable
 from sempnbv_cli.planners.even import paper_grid_poses
@@ -121,11 +122,6 @@ def rear_side_voxels(omap: OccupancyMap, camera_xyz: np.ndarray, shell: np.ndarr
     return shell[~free]
 
 
-def _subsample(n: int, m: int) -> np.ndarray:
-    """m evenly spread indices of 0 … n−1 (all of them if n ≤ m)."""
-    return np.arange(n) if n <= m else np.linspace(0, n - 1, m).round().astype(np.int64)
-
-
 def information_gain(observed_xyz: np.ndarray, camera_xyz: np.ndarray, candidate_xyz: np.ndarray, voxel_m: float,
                      max_probes: int = MAX_IG_PROBES, threads: int = RAY_THREADS) -> tuple[np.ndarray, dict]:
     """Rear-side-voxel gain (K,) int64 of candidate cameras (K,3) m, given the observed cloud (N,3) m captured
@@ -134,7 +130,7 @@ def information_gain(observed_xyz: np.ndarray, camera_xyz: np.ndarray, candidate
     omap = OccupancyMap(np.asarray(observed_xyz, float).reshape(-1, 3), voxel_m, threads=threads)
     shell = omap.shell_ijk()
     rear = rear_side_voxels(omap, camera_xyz, shell)
-    probe = rear[_subsample(len(rear), max_probes)]
+    probe = rear[even_indices(len(rear), max_probes)]
     seen = omap.reaches(np.asarray(candidate_xyz, float).reshape(-1, 3), omap.centres_m(probe)).sum(axis=1)
     scale = len(rear) / len(probe) if len(probe) else 0.0
     stats = {"n_occupied": int(len(omap.occupied_ijk)), "n_shell": int(len(shell)),

@@ -30,7 +30,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader, Sampler
@@ -38,6 +37,7 @@ from torch.utils.data import DataLoader, Sampler
 from sempnbv_cli.config.stereo import StereoTrainConfig
 from sempnbv_cli.datasets.torch_stereo import StereoAugment, StereoH5Dataset, holdout_rows
 from sempnbv_cli.errors import ConfigError, InputError
+from sempnbv_cli.geometry.pointsets import even_indices
 from sempnbv_cli.io.hdf5 import STEREO, decode, open_dataset, split_length
 from sempnbv_cli.models.stereo.checkpoint import KIND as CHECKPOINT
 from sempnbv_cli.models.stereo.config import STEREO_CONFIGS, IGEVConfig
@@ -132,8 +132,7 @@ def split_rows(data: Path, cfg: StereoTrainConfig) -> tuple[list[int], str, list
     if n_train == 0:
         raise InputError(f"{data}: the train split has no stereo pairs")
     if n_val > 0 and cfg.val_pairs > 0:
-        pick = np.unique(np.linspace(0, n_val - 1, min(cfg.val_pairs, n_val)).round().astype(int))
-        return list(range(n_train)), "val", pick.tolist()
+        return list(range(n_train)), "val", even_indices(n_val, cfg.val_pairs).tolist()
     train, val = holdout_rows(scenes, cfg.val_pairs, cfg.seed)
     return train, "train", val
 
