@@ -74,10 +74,11 @@ class PlannerOptions(_Strict):
                                          "missing inside a partly observed map voxel still counts")
     sim_predicted_weight: float = Field(1.0, ge=0.0, le=10.0, description="sim planner: weight of a predicted "
                                         "missing voxel against an unknown frontier voxel")
-    sim_predicted_blockers: Literal["targets", "prediction"] = Field(
-        "targets", description="sim planner: what of the prediction hides what lies behind it: the map voxels "
-        "(sim_voxel_m) of the predicted-missing targets (targets), or the sim_predicted_voxel_m voxels of the "
-        "whole prediction P_p outside the observed map voxels (prediction)")
+    sim_predicted_blockers: Literal["targets", "prediction", "surfels"] = Field(
+        "surfels", description="sim planner: what of the prediction hides what lies behind it: the map voxels "
+        "(sim_voxel_m) of the predicted-missing targets (targets), the sim_predicted_voxel_m voxels of the "
+        "whole prediction P_p outside the observed map voxels (prediction), or the same points of P_p as small "
+        "squares in their tangent planes, which a ray grazing the surface passes (surfels)")
     sim_max_targets: int = Field(6000, ge=100, le=100000, description="sim planner: targets scored per view "
                                  "(an even subsample above; the scores are scaled back)")
     sim_stop_gain: float = Field(0.002, ge=0.0, le=1.0, description="sim planner's stopping rule: stop when the "

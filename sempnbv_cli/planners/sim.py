@@ -12,10 +12,12 @@ Per call (docs/planners.md, "SimNBV"):
    point and from the neighbours' observed points, and (checked in rank order) the arm reaches it.
 3. Simulated capture. Each target is projected into each candidate's image at the camera's resolution
    (`geometry.backproject.pixel_indices_batch`): it counts when it falls inside the image and the depth range
-   and the ray from the camera reaches it before any observed map voxel, any predicted blocker (the targets'
-   map voxels, or with `sim_predicted_blockers: prediction` the 2 mm voxels of the whole prediction P_p) or
-   any measured voxel of the neighbours (exact ray casting against the voxels as cubes, the volumetric
-   planner's map, so that scoring and carving agree; a target's own cube does not hide it). Its gain is
+   and the ray from the camera reaches it before any observed map voxel, any predicted blocker (by default, the
+   points of the whole prediction P_p outside the observed map voxels as small squares in their tangent planes,
+   `sim_predicted_blockers: surfels`, so that a ray grazing the predicted surface is not stopped by it; or the
+   targets' map voxels, or the 2 mm voxels of P_p) or any measured voxel of the neighbours (exact ray casting;
+   the observed voxels as cubes, the volumetric planner's map, so that scoring and carving agree; a target's own
+   cube or square does not hide it). Its gain is
    weighted by the pixel density it would get, (2 mm · f / z)² · |cos incidence| capped at 1, by its organ's weight
    (rarer organs weigh more, `sim_organ_weight`; `sim:whole` weighs every organ alike) and predicted targets
    by `sim_predicted_weight`.
@@ -45,7 +47,7 @@ from sempnbv_cli.geometry.voxels import (
 from sempnbv_cli.planners.base import PlanContext, PlanResult
 from sempnbv_cli.planners.candidates import RichCandidates, admissible_rich, obstacle_distance, weighted_centroids
 from sempnbv_cli.planners.prediction import completion_input, predict_complete, predicted_new_points
-from sempnbv_cli.planners.volumetric import HIT_TOLERANCE_VOXELS, OccupancyMap
+from sempnbv_cli.planners.volumetric import HIT_TOLERANCE_VOXELS, OccupancyMap, RayOccluders
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
 
 #: The metric's voxel (2 mm): the pixel-density weight asks whether such a voxel would get a pixel.
@@ -57,6 +59,10 @@ NEAR_M, FAR_M = 0.05, 1.5
 #: Two-stage scoring: every candidate on this many targets, then the best SIM_REFINED on `sim_max_targets`.
 SIM_COARSE_TARGETS = 800
 SIM_REFINED = 24
+#: A surfel's half side, as a share of the mean distance from its P_p point to the 4 nearest others, clipped to
+#: SURFEL_HALF_M (m): large enough that neighbouring squares overlap into a closed sheet (tuned on `tune`).
+SURFEL_SPACING_SHARE = 0.75
+SURFEL_HALF_M = (0.001, 0.004)
 
 
 @dataclass
@@ -73,7 +79,7 @@ class Targets:
     omap: OccupancyMap
     #: what hides a target, as ray-castable cubes, one map each: the observed voxels (the carving map), the
     #: predicted ones (`sim_predicted_blockers`) and the neighbours' measured ones
-    blockers: tuple[OccupancyMap, ...]
+    blockers: tuple[RayOccluders, ...]
     predicted_xyz: np.ndarray
     n_frontier: int
     n_predicted: int
@@ -116,7 +122,7 @@ def voxel_normals(centres_xyz: np.ndarray, at: np.ndarray | None = None, tree: c
 
 
 def image_visibility(T_world_cams: np.ndarray, intr: CameraIntrinsics, xyz: np.ndarray,
-                     blockers: tuple[OccupancyMap, ...], tolerance_m: np.ndarray | None = None
+                     blockers: tuple[RayOccluders, ...], tolerance_m: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Which points xyz (N,3) m each camera (C,4,4) sees, (C,N) bool: inside its image and the depth range, and no
     voxel of any `blockers` map on the ray up to `tolerance_m` (N,) m short of the point (None: each map's
@@ -204,6 +210,42 @@ class Prediction:
         return cls(np.zeros((0, 3)), np.zeros((0, 3)))
 
 
+class SurfelMap(RayOccluders):
+    """Points as small squares in their tangent planes (two triangles each), ray-castable: a sampled surface that
+    hides what lies behind it, while a ray that grazes it, ending on one of its points, passes its neighbours
+    (voxel cubes of the same surface would stand in that ray's way)."""
+
+    def __init__(self, xyz: np.ndarray, normals: np.ndarray, half_m: np.ndarray, threads: int = 1) -> None:
+        """Squares centred on xyz (N,3) m, across unit normals (N,3), of half side half_m (N,) m; rays end at
+        their targets by default (the target's own square lies in its plane)."""
+        xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
+        n = np.asarray(normals, np.float64).reshape(-1, 3)
+        # any unit vector across the normal, then the third axis
+        helper = np.where((np.abs(n[:, 0]) < 0.9)[:, None], [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        u = np.cross(n, helper)
+        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
+        w = np.cross(n, u)
+        h = np.asarray(half_m, np.float64).reshape(-1, 1)
+        anchor = xyz[0] if len(xyz) else np.zeros(3)
+        corners = np.stack([xyz + h * (u + w), xyz + h * (u - w), xyz - h * (u + w), xyz - h * (u - w)], axis=1)
+        faces = np.array([[0, 1, 2], [0, 2, 3]], np.uint32)[None] + (4 * np.arange(len(xyz), dtype=np.uint32))[
+            :, None, None]
+        super().__init__(corners - anchor, faces, anchor, threads, 0.0)
+
+
+def predicted_surfels(complete_xyz: np.ndarray, occupied_keys: np.ndarray, map_voxel_m: float
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The points (S,3) m of P_p (K,3) m whose map voxel (`map_voxel_m`) holds no observed point (sorted
+    `occupied_keys`), their unit normals (S,3) (local PCA over P_p) and their squares' half sides (S,) m."""
+    pp = np.asarray(complete_xyz, np.float64).reshape(-1, 3)
+    at = np.flatnonzero(~np.isin(voxel_keys(pp, map_voxel_m), occupied_keys))
+    if len(pp) < 5 or len(at) == 0:
+        return pp[at], np.tile([0.0, 0.0, 1.0], (len(at), 1)), np.full(len(at), SURFEL_HALF_M[0])
+    tree = cKDTree(pp)
+    spacing = tree.query(pp[at], k=5)[0][:, 1:].mean(axis=1)
+    return pp[at], voxel_normals(pp, at, tree), np.clip(SURFEL_SPACING_SHARE * spacing, *SURFEL_HALF_M)
+
+
 def predicted_blocker_keys(complete_xyz: np.ndarray, occupied_keys: np.ndarray, voxel_m: float,
                            map_voxel_m: float) -> np.ndarray:
     """Sorted keys (B,) of the `voxel_m` voxels of P_p (K,3) m whose map voxel (`map_voxel_m`) holds no observed
@@ -216,7 +258,7 @@ def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptio
                  free_space: FreeSpace | None = None) -> Targets:
     """The unknown frontier (map voxels) and the predicted-missing voxels (`sim_predicted_voxel_m`) of
     `ctx.observed`, weighted, with normals and ray tolerances, and what hides them (`sim_predicted_blockers`:
-    the predicted-missing targets' map voxels, or the voxels of the whole prediction)."""
+    the predicted-missing targets' map voxels, the voxels of the whole prediction, or its points as surfels)."""
     v, fv = options.sim_voxel_m, options.sim_predicted_voxel_m
     obs = np.asarray(ctx.observed.xyz, np.float64).reshape(-1, 3)
     occ_keys, occ_sem = voxel_labels(voxel_keys(obs, v), ctx.observed.semantic)
@@ -229,6 +271,17 @@ def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptio
         # P_p (not only P_n, so that no seam opens where P_n leaves out the prediction next to the observed
         # cloud) outside the observed map voxels, as cubes of the predicted voxel
         bv, blocker_keys = fv, predicted_blocker_keys(prediction.complete_xyz, occ_keys, fv, v)
+    elif options.sim_predicted_blockers == "surfels":
+        # the same points of P_p, as squares in their tangent planes; each predicted target outside the observed
+        # map voxels moves onto the nearest of those points, so that its rays end on its own square and a ray
+        # that grazes the surface passes the squares beside it
+        s_xyz, s_normal, s_half = predicted_surfels(prediction.complete_xyz, occ_keys, v)
+        bv, blocker_keys = fv, unique_voxel_keys(s_xyz, fv)
+        surfels = SurfelMap(s_xyz, s_normal, s_half, ctx.threads)
+        snap = np.flatnonzero(~inside) if len(s_xyz) else np.zeros(0, np.int64)
+        on = cKDTree(s_xyz).query(pred[snap])[1] if len(snap) else np.zeros(0, np.int64)
+        pred = pred.copy()
+        pred[snap] = s_xyz[on]
     else:
         bv, blocker_keys = v, np.unique(voxel_keys(pred, v)[~inside])
     # Every predicted target sits inside its own cube, a blocker (the observed map voxel that holds it, or its
@@ -238,6 +291,9 @@ def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptio
     frontier_blocked = np.isin(voxel_keys(frontier, v), voxel_keys(voxel_centres(blocker_keys, bv), v))
     tolerance = np.concatenate([np.where(frontier_blocked, 0.5 * np.sqrt(3.0) * v, HIT_TOLERANCE_VOXELS * v),
                                 np.where(inside, np.sqrt(3.0) * v, np.sqrt(3.0) * bv)])
+    if options.sim_predicted_blockers == "surfels":
+        # a target on its own square: its rays may end as far short of it as the square reaches
+        tolerance[len(frontier) + snap] = s_half[on]
     xyz = np.vstack([frontier, pred])
     weight = np.concatenate([np.ones(len(frontier)), np.full(len(pred), options.sim_predicted_weight)])
     occ_xyz = omap.centres_m(omap.occupied_ijk)
@@ -259,8 +315,12 @@ def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptio
         # normals only of the occupied voxels that some target is nearest to
         used, back = np.unique(nearest, return_inverse=True)
         normals = voxel_normals(occ_xyz, used, occ_tree)[back]
-    blockers = ((omap, OccupancyMap(None, bv, occupied_keys=blocker_keys, threads=ctx.threads))
-                if len(blocker_keys) else (omap,))
+    if options.sim_predicted_blockers == "surfels":
+        normals[len(frontier) + snap] = s_normal[on]
+        blockers: tuple[RayOccluders, ...] = (omap, surfels)
+    else:
+        blockers = ((omap, OccupancyMap(None, bv, occupied_keys=blocker_keys, threads=ctx.threads))
+                    if len(blocker_keys) else (omap,))
     if ctx.obstacles_xyz is not None and len(ctx.obstacles_xyz):
         # the neighbours' leaves hide the target as they will in the image (their points come one per voxel)
         blockers += (OccupancyMap(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3), OBSTACLE_VOXEL_M,

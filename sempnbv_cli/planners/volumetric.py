@@ -45,24 +45,59 @@ _CUBE_FACES = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [
 _FACE_NORMALS = np.array([(-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)], dtype=np.int64)
 
 
-class OccupancyMap:
+class RayOccluders:
+    """Triangles (float32, relative to an anchor) in an Embree scene, and the one test that every ray-castable
+    occluder answers: does a ray from an eye reach its target before any triangle."""
+
+    def __init__(self, verts_m: np.ndarray, faces: np.ndarray, anchor_m: np.ndarray, threads: int,
+                 default_tolerance_m: float) -> None:
+        """`verts_m` (V,3) float64 m relative to `anchor_m` (3,) m (float32 keeps them exact to ~1e-7 m near the
+        anchor), `faces` (F,3) uint32; queries use `threads` Embree threads."""
+        self.threads = int(threads)
+        self.n_faces = len(faces)
+        self._anchor_m = np.asarray(anchor_m, np.float64)
+        self._default_tolerance_m = float(default_tolerance_m)
+        self._scene = o3d.t.geometry.RaycastingScene()
+        if self.n_faces:
+            self._scene.add_triangles(o3d.core.Tensor(np.asarray(verts_m).reshape(-1, 3).astype(np.float32)),
+                                      o3d.core.Tensor(np.asarray(faces, np.uint32).reshape(-1, 3)))
+
+    def reaches_pairs(self, eyes_m: np.ndarray, targets_m: np.ndarray,
+                      tolerance_m: float | np.ndarray | None = None) -> np.ndarray:
+        """(P,) bool: does the ray from eyes_m[p] (P,3) m reach targets_m[p] (P,3) m before any triangle, up to
+        `tolerance_m` (scalar or (P,)) short of it (default: the occluder's own)."""
+        eyes, targets = np.asarray(eyes_m, float).reshape(-1, 3), np.asarray(targets_m, float).reshape(-1, 3)
+        if self.n_faces == 0 or len(targets) == 0:
+            return np.ones(len(targets), dtype=bool)
+        tol = self._default_tolerance_m if tolerance_m is None else np.asarray(tolerance_m, float)
+        d = targets - eyes
+        dist = np.linalg.norm(d, axis=1)
+        # each ray ends at t = 1, the tolerance short of its target: an occlusion query (any hit, early exit) is
+        # cheaper than the closest hit
+        short = np.maximum(dist - tol, 0.0) / np.maximum(dist, 1e-12)
+        rays = np.concatenate([eyes - self._anchor_m, d * short[:, None]], axis=1).astype(np.float32)
+        hit = self._scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=1.0, nthreads=self.threads)
+        return ~hit.numpy().astype(bool)
+
+
+class OccupancyMap(RayOccluders):
     """Occupied voxels (world-anchored indices) as a ray-castable cube mesh, and free/unknown queries."""
 
     def __init__(self, observed_xyz: np.ndarray, voxel_m: float, occupied_keys: np.ndarray | None = None,
                  threads: int = RAY_THREADS) -> None:
         """The map of the voxels holding observed points (N,3) m, or of `occupied_keys` (K,) sorted unique packed
-        keys when given (then `observed_xyz` is ignored); its ray queries use `threads` Embree threads."""
+        keys when given (then `observed_xyz` is ignored); its ray queries use `threads` Embree threads and end
+        HIT_TOLERANCE_VOXELS voxels short of their targets by default."""
         self.voxel_m = float(voxel_m)
-        self.threads = int(threads)
         if occupied_keys is None:
             occupied_keys = np.unique(pack_voxel_indices(voxel_indices(observed_xyz, voxel_m)))
         #: occupied voxel keys (K,) int64 sorted unique, and their indices (K,3) int64
         self.occupied_keys = np.asarray(occupied_keys, np.int64)
         self.occupied_ijk = unpack_voxel_keys(self.occupied_keys)
-        self._scene = o3d.t.geometry.RaycastingScene()
+        verts, faces, anchor_m = np.zeros((0, 3)), np.zeros((0, 3), np.uint32), np.zeros(3)
         if len(self.occupied_ijk):
-            # cubes relative to the first voxel keep float32 vertices exact to ~1e-7 m
-            self._anchor_m = self.occupied_ijk[0] * self.voxel_m
+            # cubes relative to the first voxel
+            anchor_m = self.occupied_ijk[0] * self.voxel_m
             verts = ((self.occupied_ijk - self.occupied_ijk[0])[:, None, :] + _CUBE_CORNERS[None]) * self.voxel_m
             faces = _CUBE_FACES[None] + (8 * np.arange(len(self.occupied_ijk), dtype=np.uint32))[:, None, None]
             # a face shared by two occupied voxels lies inside their union, so a ray from outside meets another
@@ -70,10 +105,7 @@ class OccupancyMap:
             neighbour = (self.occupied_ijk[:, None, :] + _FACE_NORMALS[None]).reshape(-1, 3)
             exposed = ~np.isin(pack_voxel_indices(neighbour), self.occupied_keys).reshape(-1, 6)
             faces = faces[np.repeat(exposed, 2, axis=1)]
-            self._scene.add_triangles(o3d.core.Tensor(verts.reshape(-1, 3).astype(np.float32)),
-                                      o3d.core.Tensor(faces.reshape(-1, 3)))
-        else:
-            self._anchor_m = np.zeros(3)
+        super().__init__(verts, faces, anchor_m, threads, HIT_TOLERANCE_VOXELS * self.voxel_m)
 
     def shell_ijk(self) -> np.ndarray:
         """Voxels (S,3) int64 6-adjacent to an occupied voxel and not occupied themselves (sorted by key)."""
@@ -92,23 +124,6 @@ class OccupancyMap:
         eyes, targets = np.atleast_2d(eyes_m), np.atleast_2d(targets_m)
         C, N = len(eyes), len(targets)
         return self.reaches_pairs(np.repeat(eyes, N, axis=0), np.tile(targets, (C, 1))).reshape(C, N)
-
-    def reaches_pairs(self, eyes_m: np.ndarray, targets_m: np.ndarray,
-                      tolerance_m: float | np.ndarray | None = None) -> np.ndarray:
-        """(P,) bool: does the ray from eyes_m[p] (P,3) m reach targets_m[p] (P,3) m before any occupied voxel, up
-        to `tolerance_m` (scalar or (P,)) short of it (default HIT_TOLERANCE_VOXELS voxels)."""
-        eyes, targets = np.asarray(eyes_m, float).reshape(-1, 3), np.asarray(targets_m, float).reshape(-1, 3)
-        if len(self.occupied_ijk) == 0 or len(targets) == 0:
-            return np.ones(len(targets), dtype=bool)
-        tol = HIT_TOLERANCE_VOXELS * self.voxel_m if tolerance_m is None else np.asarray(tolerance_m, float)
-        d = targets - eyes
-        dist = np.linalg.norm(d, axis=1)
-        # each ray ends at t = 1, the tolerance short of its target: an occlusion query (any hit, early exit) is
-        # cheaper than the closest hit
-        short = np.maximum(dist - tol, 0.0) / np.maximum(dist, 1e-12)
-        rays = np.concatenate([eyes - self._anchor_m, d * short[:, None]], axis=1).astype(np.float32)
-        hit = self._scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=1.0, nthreads=self.threads)
-        return ~hit.numpy().astype(bool)
 
 
 def rear_side_voxels(omap: OccupancyMap, camera_xyz: np.ndarray, shell: np.ndarray | None = None) -> np.ndarray:

@@ -266,7 +266,7 @@ def _predicted_seen(side: RichCandidates, neighbours_xyz=None, blockers: str = "
     return targets.xyz[pred], simulated_visibility(side, targets, ctx.intrinsics, pred)[0][0]
 
 
-@pytest.mark.parametrize("blockers", ["targets", "prediction"])
+@pytest.mark.parametrize("blockers", ["targets", "prediction", "surfels"])
 def test_simulated_capture_sees_the_predicted_surface_that_faces_the_camera(blockers):
     """The predicted voxels are blockers too, so each must not hide itself: from a side view, the predicted
     (unobserved) lower half of a sphere is seen where it faces the camera, and nowhere else (on a convex
@@ -281,6 +281,72 @@ def test_simulated_capture_sees_the_predicted_surface_that_faces_the_camera(bloc
     facing = np.einsum("pj,pj->p", outward, to_eye)
     assert seen[facing > 0.7].mean() > 0.9                      # squarely facing: seen
     assert not seen[facing < -0.03].any()                       # the far side: hidden by the near side
+
+
+@pytest.mark.parametrize("grazing_deg", [5, 8, 12])
+def test_surfels_let_a_grazing_view_see_the_predicted_surface_that_voxel_cubes_hide(grazing_deg):
+    """A vertical wall whose top strip the top-down view observed, the rest predicted (P_p = the wall): a camera
+    level with it, a few degrees off its plane, sees every predicted point in its image (nothing else is
+    there). Voxel cubes of the wall stand in the way of such rays; squares in the wall's plane do not."""
+    from sempnbv_cli.geometry.backproject import pixel_indices_batch
+    from sempnbv_cli.planners.sim import find_targets, simulated_visibility
+    from sempnbv_cli.sensors.poses import look_at
+
+    y, z = np.meshgrid(np.arange(-0.05, 0.05, 0.001), np.arange(0.25, 0.35, 0.001))
+    wall = np.stack([np.full(y.size, 0.001), y.ravel(), z.ravel()], axis=1)
+    observed = wall[wall[:, 2] > 0.33]
+    a = np.radians(grazing_deg)
+    eye = CENTRE + 0.30 * np.array([np.sin(a), np.cos(a), 0.0])
+    T = look_at(eye, CENTRE)
+    view = RichCandidates(T[None], eye[None], CENTRE[None], np.zeros(1, int), np.array([0.30]), np.zeros(1, int))
+    seen_share = {}
+    for blockers in ("prediction", "surfels"):
+        ctx = _context(observed, None, completer=FakeCompleter(wall))
+        ctx.options = PlannerOptions(sim_predicted_blockers=blockers)
+        targets = find_targets(ctx, SimNBVPlanner().predict(observed, ctx.completer), ctx.options, 0.0)
+        pred = np.arange(targets.n_frontier, len(targets.xyz))
+        assert len(pred) > 1000
+        in_image = pixel_indices_batch(targets.xyz[pred], ctx.intrinsics.K, T[None], ctx.intrinsics.width_px,
+                                       ctx.intrinsics.height_px, 0.05, 1.5)[0][0] >= 0
+        assert in_image.all()
+        seen_share[blockers] = simulated_visibility(view, targets, ctx.intrinsics, pred)[0][0].mean()
+    assert seen_share["surfels"] > 0.9
+    assert seen_share["prediction"] < 0.2
+
+
+def test_a_surfel_hides_exactly_the_rays_that_cross_its_square():
+    """SurfelMap against an independent segment-square intersection: random rays from eyes above and below one
+    tilted square, ending short of their targets by the tolerance."""
+    from sempnbv_cli.planners.sim import SurfelMap
+
+    rng = np.random.default_rng(5)
+    centre, normal = np.array([0.1, -0.2, 0.3]), np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+    half = 0.002
+    surfel = SurfelMap(centre[None], normal[None], np.array([half]))
+    eyes = centre + rng.normal(0.0, 0.01, (10000, 3))
+    targets = centre + rng.normal(0.0, 0.004, (10000, 3))
+    tol = rng.uniform(0.0, 0.003, 10000)
+    reached = surfel.reaches_pairs(eyes, targets, tol)
+    # where the segment eye → (target − tol along the ray) crosses the square's plane, and whether inside it
+    d = targets - eyes
+    dist = np.linalg.norm(d, axis=1)
+    end = eyes + d * (np.maximum(dist - tol, 0.0) / dist)[:, None]
+    se, sn = (eyes - centre) @ normal, (end - centre) @ normal
+    crosses = se * sn < 0
+    t = se / np.where(crosses, se - sn, 1.0)
+    hit = eyes + (end - eyes) * t[:, None] - centre
+    # the square's in-plane axes: any orthonormal pair, so test with the largest in-plane coordinate over
+    # the square's own axes, recovered from SurfelMap's construction rule
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(normal, helper)
+    u /= np.linalg.norm(u)
+    w = np.cross(normal, u)
+    inside = (np.abs(hit @ u) < half) & (np.abs(hit @ w) < half)
+    blocked = crosses & inside
+    # rays that pass within float32 precision of the square's edges may go either way
+    edge = crosses & (np.abs(np.maximum(np.abs(hit @ u), np.abs(hit @ w)) - half) < 1e-6)
+    assert blocked.sum() > 300 and (~blocked).sum() > 300
+    np.testing.assert_array_equal(reached[~edge], ~blocked[~edge])
 
 
 def test_a_neighbours_measured_leaves_hide_what_lies_behind_them():
