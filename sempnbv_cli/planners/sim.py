@@ -77,8 +77,8 @@ class Targets:
     #: (T,) m: a ray reaches its target when nothing is hit until this far short of it
     tolerance_m: np.ndarray
     omap: OccupancyMap
-    #: what hides a target, as ray-castable cubes, one map each: the observed voxels (the carving map), the
-    #: predicted ones (`sim_predicted_blockers`) and the neighbours' measured ones
+    #: what hides a target, ray-castable, one occluder each: the observed voxels as cubes (the carving map), the
+    #: prediction (`sim_predicted_blockers`: squares or cubes) and the neighbours' measured voxels as cubes
     blockers: tuple[RayOccluders, ...]
     predicted_xyz: np.ndarray
     n_frontier: int
@@ -124,9 +124,9 @@ def voxel_normals(centres_xyz: np.ndarray, at: np.ndarray | None = None, tree: c
 def image_visibility(T_world_cams: np.ndarray, intr: CameraIntrinsics, xyz: np.ndarray,
                      blockers: tuple[RayOccluders, ...], tolerance_m: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
-    """Which points xyz (N,3) m each camera (C,4,4) sees, (C,N) bool: inside its image and the depth range, and no
-    voxel of any `blockers` map on the ray up to `tolerance_m` (N,) m short of the point (None: each map's
-    default); and their depths (C,N) float32 m. Each map casts only the rays the maps before it let through.
+    """Which points xyz (N,3) m each camera (C,4,4) sees, (C,N) bool: inside its image and the depth range, and
+    nothing of any of the `blockers` on the ray up to `tolerance_m` (N,) m short of the point (None: each one's
+    default); and their depths (C,N) float32 m. Each casts only the rays the ones before it let through.
     The carving (`seen_free`) and the simulated capture (`simulated_visibility`) share it."""
     T = np.asarray(T_world_cams, np.float64).reshape(-1, 4, 4)
     pix, depth = pixel_indices_batch(xyz, intr.K, T, intr.width_px, intr.height_px, NEAR_M, FAR_M)
