@@ -35,6 +35,7 @@ from scipy.spatial import cKDTree
 
 from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.backproject import pixel_indices_batch
+from sempnbv_cli.geometry.occluders import RayOccluders, SurfelMap
 from sempnbv_cli.geometry.pointsets import even_indices
 from sempnbv_cli.geometry.voxels import (
     OBSTACLE_VOXEL_M,
@@ -47,7 +48,7 @@ from sempnbv_cli.geometry.voxels import (
 from sempnbv_cli.planners.base import PlanContext, PlanResult
 from sempnbv_cli.planners.candidates import RichCandidates, admissible_rich, obstacle_distance, weighted_centroids
 from sempnbv_cli.planners.prediction import completion_input, predict_complete, predicted_new_points
-from sempnbv_cli.planners.volumetric import HIT_TOLERANCE_VOXELS, OccupancyMap, RayOccluders
+from sempnbv_cli.planners.volumetric import HIT_TOLERANCE_VOXELS, OccupancyMap
 from sempnbv_cli.sensors.intrinsics import CameraIntrinsics
 
 #: The metric's voxel (2 mm): the pixel-density weight asks whether such a voxel would get a pixel.
@@ -208,29 +209,6 @@ class Prediction:
     def empty(cls) -> Prediction:
         """No prediction (no completer, or nothing observed yet)."""
         return cls(np.zeros((0, 3)), np.zeros((0, 3)))
-
-
-class SurfelMap(RayOccluders):
-    """Points as small squares in their tangent planes (two triangles each), ray-castable: a sampled surface that
-    hides what lies behind it, while a ray that grazes it, ending on one of its points, passes its neighbours
-    (voxel cubes of the same surface would stand in that ray's way)."""
-
-    def __init__(self, xyz: np.ndarray, normals: np.ndarray, half_m: np.ndarray, threads: int = 1) -> None:
-        """Squares centred on xyz (N,3) m, across unit normals (N,3), of half side half_m (N,) m; rays end at
-        their targets by default (the target's own square lies in its plane)."""
-        xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
-        n = np.asarray(normals, np.float64).reshape(-1, 3)
-        # any unit vector across the normal, then the third axis
-        helper = np.where((np.abs(n[:, 0]) < 0.9)[:, None], [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-        u = np.cross(n, helper)
-        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
-        w = np.cross(n, u)
-        h = np.asarray(half_m, np.float64).reshape(-1, 1)
-        anchor = xyz[0] if len(xyz) else np.zeros(3)
-        corners = np.stack([xyz + h * (u + w), xyz + h * (u - w), xyz - h * (u + w), xyz - h * (u - w)], axis=1)
-        faces = np.array([[0, 1, 2], [0, 2, 3]], np.uint32)[None] + (4 * np.arange(len(xyz), dtype=np.uint32))[
-            :, None, None]
-        super().__init__(corners - anchor, faces, anchor, threads, 0.0)
 
 
 def predicted_surfels(complete_xyz: np.ndarray, occupied_keys: np.ndarray, map_voxel_m: float

@@ -20,9 +20,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import open3d as o3d
 
 from sempnbv_cli.config.nbv import PlannerOptions
+from sempnbv_cli.geometry.occluders import RayOccluders
 from sempnbv_cli.geometry.pointsets import even_indices
 from sempnbv_cli.geometry.voxels import pack_voxel_indices, unpack_voxel_keys, voxel_indices
 from sempnbv_cli.planners.base import PlanContext, PlanResult, first_reachable
@@ -43,41 +43,6 @@ _CUBE_FACES = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [
                         [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], dtype=np.uint32)
 #: Outward normal of each face (triangle pair) of _CUBE_FACES: −x, +x, −y, +y, −z, +z.
 _FACE_NORMALS = np.array([(-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)], dtype=np.int64)
-
-
-class RayOccluders:
-    """Triangles (float32, relative to an anchor) in an Embree scene, and the one test that every ray-castable
-    occluder answers: does a ray from an eye reach its target before any triangle."""
-
-    def __init__(self, verts_m: np.ndarray, faces: np.ndarray, anchor_m: np.ndarray, threads: int,
-                 default_tolerance_m: float) -> None:
-        """`verts_m` (V,3) float64 m relative to `anchor_m` (3,) m (float32 keeps them exact to ~1e-7 m near the
-        anchor), `faces` (F,3) uint32; queries use `threads` Embree threads."""
-        self.threads = int(threads)
-        self.n_faces = len(faces)
-        self._anchor_m = np.asarray(anchor_m, np.float64)
-        self._default_tolerance_m = float(default_tolerance_m)
-        self._scene = o3d.t.geometry.RaycastingScene()
-        if self.n_faces:
-            self._scene.add_triangles(o3d.core.Tensor(np.asarray(verts_m).reshape(-1, 3).astype(np.float32)),
-                                      o3d.core.Tensor(np.asarray(faces, np.uint32).reshape(-1, 3)))
-
-    def reaches_pairs(self, eyes_m: np.ndarray, targets_m: np.ndarray,
-                      tolerance_m: float | np.ndarray | None = None) -> np.ndarray:
-        """(P,) bool: does the ray from eyes_m[p] (P,3) m reach targets_m[p] (P,3) m before any triangle, up to
-        `tolerance_m` (scalar or (P,)) short of it (default: the occluder's own)."""
-        eyes, targets = np.asarray(eyes_m, float).reshape(-1, 3), np.asarray(targets_m, float).reshape(-1, 3)
-        if self.n_faces == 0 or len(targets) == 0:
-            return np.ones(len(targets), dtype=bool)
-        tol = self._default_tolerance_m if tolerance_m is None else np.asarray(tolerance_m, float)
-        d = targets - eyes
-        dist = np.linalg.norm(d, axis=1)
-        # each ray ends at t = 1, the tolerance short of its target: an occlusion query (any hit, early exit) is
-        # cheaper than the closest hit
-        short = np.maximum(dist - tol, 0.0) / np.maximum(dist, 1e-12)
-        rays = np.concatenate([eyes - self._anchor_m, d * short[:, None]], axis=1).astype(np.float32)
-        hit = self._scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=1.0, nthreads=self.threads)
-        return ~hit.numpy().astype(bool)
 
 
 class OccupancyMap(RayOccluders):
