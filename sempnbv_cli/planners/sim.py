@@ -232,6 +232,61 @@ def predicted_blocker_keys(complete_xyz: np.ndarray, occupied_keys: np.ndarray, 
     return keys[~np.isin(voxel_keys(voxel_centres(keys, voxel_m), map_voxel_m), occupied_keys)]
 
 
+@dataclass
+class PredictedBlockers:
+    """What of the prediction hides what lies behind it (`sim_predicted_blockers`), and where its P
+    predicted-missing targets stand to it: the occluder (None: nothing), the map-voxel keys that hold part of it,
+    the targets (P,3) m (moved onto the prediction's points with `surfels`), their ray tolerances (P,) m, and
+    which of them sit on the prediction (P,) bool, with its unit normals there (P,3) (rows of the others unused)."""
+
+    occluder: RayOccluders | None
+    map_keys: np.ndarray
+    target_xyz: np.ndarray
+    tolerance_m: np.ndarray
+    on_surface: np.ndarray
+    surface_normal: np.ndarray
+
+
+def predicted_blockers(prediction: Prediction, pred_xyz: np.ndarray, occupied_keys: np.ndarray,
+                       options: PlannerOptions, threads: int) -> PredictedBlockers:
+    """The blockers of `sim_predicted_blockers` for the predicted-missing targets pred_xyz (P,3) m, given the
+    observed map voxels (sorted `occupied_keys`):
+    - `surfels`: P_p outside the observed map voxels as squares in their tangent planes; each target outside
+      the observed map voxels moves onto the nearest of those points, so that its rays end on its own square (up
+      to its half side short of it) and a ray that grazes the surface passes the squares beside it;
+    - `prediction`: the same points as cubes of the predicted voxel (P_p, not only P_n, so that no seam opens
+      where P_n leaves out the prediction next to the observed cloud);
+    - `targets`: the targets' own map voxels.
+    A target in a cube (the observed map voxel that holds it, or its predicted blocker) may end its rays up to
+    that cube's diagonal short of it."""
+    v, fv = options.sim_voxel_m, options.sim_predicted_voxel_m
+    n = len(pred_xyz)
+    inside = np.isin(voxel_keys(pred_xyz, v), occupied_keys)     # (P,) inside an observed map voxel
+    tolerance = np.full(n, np.sqrt(3.0) * v)
+    on_surface, surface_normal, target_xyz = np.zeros(n, bool), np.zeros((n, 3)), pred_xyz
+    if options.sim_predicted_blockers == "surfels":
+        s_xyz, s_normal, s_half = predicted_surfels(prediction.complete_xyz, occupied_keys, v)
+        bv, keys = fv, unique_voxel_keys(s_xyz, fv)
+        occluder: RayOccluders | None = SurfelMap(s_xyz, s_normal, s_half, threads) if len(s_xyz) else None
+        tolerance[~inside] = np.sqrt(3.0) * fv
+        if len(s_xyz):
+            on_surface = ~inside
+            nearest = cKDTree(s_xyz).query(pred_xyz[on_surface])[1]
+            target_xyz = pred_xyz.copy()
+            target_xyz[on_surface] = s_xyz[nearest]
+            tolerance[on_surface] = s_half[nearest]
+            surface_normal[on_surface] = s_normal[nearest]
+    else:
+        if options.sim_predicted_blockers == "prediction":
+            bv, keys = fv, predicted_blocker_keys(prediction.complete_xyz, occupied_keys, fv, v)
+        else:
+            bv, keys = v, np.unique(voxel_keys(pred_xyz, v)[~inside])
+        tolerance[~inside] = np.sqrt(3.0) * bv
+        occluder = OccupancyMap(None, bv, occupied_keys=keys, threads=threads) if len(keys) else None
+    return PredictedBlockers(occluder, voxel_keys(voxel_centres(keys, bv), v), target_xyz, tolerance, on_surface,
+                             surface_normal)
+
+
 def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptions, organ_exponent: float,
                  free_space: FreeSpace | None = None) -> Targets:
     """The unknown frontier (map voxels) and the predicted-missing voxels (`sim_predicted_voxel_m`) of
@@ -244,34 +299,13 @@ def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptio
     cams = np.asarray(ctx.captured_T_world_cam, np.float64).reshape(-1, 4, 4)
     frontier = omap.centres_m((free_space or FreeSpace()).frontier(omap, cams, ctx.intrinsics))
     pred = predicted_missing(prediction.new_xyz, obs, omap, cams, ctx.intrinsics, fv)
-    inside = np.isin(voxel_keys(pred, v), occ_keys)     # (P,) inside an observed map voxel
-    if options.sim_predicted_blockers == "prediction":
-        # P_p (not only P_n, so that no seam opens where P_n leaves out the prediction next to the observed
-        # cloud) outside the observed map voxels, as cubes of the predicted voxel
-        bv, blocker_keys = fv, predicted_blocker_keys(prediction.complete_xyz, occ_keys, fv, v)
-    elif options.sim_predicted_blockers == "surfels":
-        # the same points of P_p, as squares in their tangent planes; each predicted target outside the observed
-        # map voxels moves onto the nearest of those points, so that its rays end on its own square and a ray
-        # that grazes the surface passes the squares beside it
-        s_xyz, s_normal, s_half = predicted_surfels(prediction.complete_xyz, occ_keys, v)
-        bv, blocker_keys = fv, unique_voxel_keys(s_xyz, fv)
-        surfels = SurfelMap(s_xyz, s_normal, s_half, ctx.threads)
-        snap = np.flatnonzero(~inside) if len(s_xyz) else np.zeros(0, np.int64)
-        on = cKDTree(s_xyz).query(pred[snap])[1] if len(snap) else np.zeros(0, np.int64)
-        pred = pred.copy()
-        pred[snap] = s_xyz[on]
-    else:
-        bv, blocker_keys = v, np.unique(voxel_keys(pred, v)[~inside])
-    # Every predicted target sits inside its own cube, a blocker (the observed map voxel that holds it, or its
-    # predicted blocker), so its rays may end up to that cube's diagonal short of it. A frontier voxel that holds
-    # predicted blockers may be hidden by one that reaches its centre: its rays may end up to half the map
-    # voxel's diagonal short of it.
-    frontier_blocked = np.isin(voxel_keys(frontier, v), voxel_keys(voxel_centres(blocker_keys, bv), v))
+    hiding = predicted_blockers(prediction, pred, occ_keys, options, ctx.threads)
+    pred = hiding.target_xyz
+    # A frontier voxel that holds predicted blockers may be hidden by one that reaches its centre: its rays may end
+    # up to half the map voxel's diagonal short of it.
+    frontier_blocked = np.isin(voxel_keys(frontier, v), hiding.map_keys)
     tolerance = np.concatenate([np.where(frontier_blocked, 0.5 * np.sqrt(3.0) * v, HIT_TOLERANCE_VOXELS * v),
-                                np.where(inside, np.sqrt(3.0) * v, np.sqrt(3.0) * bv)])
-    if options.sim_predicted_blockers == "surfels":
-        # a target on its own square: its rays may end as far short of it as the square reaches
-        tolerance[len(frontier) + snap] = s_half[on]
+                                hiding.tolerance_m])
     xyz = np.vstack([frontier, pred])
     weight = np.concatenate([np.ones(len(frontier)), np.full(len(pred), options.sim_predicted_weight)])
     occ_xyz = omap.centres_m(omap.occupied_ijk)
@@ -293,12 +327,8 @@ def find_targets(ctx: PlanContext, prediction: Prediction, options: PlannerOptio
         # normals only of the occupied voxels that some target is nearest to
         used, back = np.unique(nearest, return_inverse=True)
         normals = voxel_normals(occ_xyz, used, occ_tree)[back]
-    if options.sim_predicted_blockers == "surfels":
-        normals[len(frontier) + snap] = s_normal[on]
-        blockers: tuple[RayOccluders, ...] = (omap, surfels)
-    else:
-        blockers = ((omap, OccupancyMap(None, bv, occupied_keys=blocker_keys, threads=ctx.threads))
-                    if len(blocker_keys) else (omap,))
+    normals[len(frontier):][hiding.on_surface] = hiding.surface_normal[hiding.on_surface]
+    blockers: tuple[RayOccluders, ...] = (omap,) if hiding.occluder is None else (omap, hiding.occluder)
     if ctx.obstacles_xyz is not None and len(ctx.obstacles_xyz):
         # the neighbours' leaves hide the target as they will in the image (their points come one per voxel)
         blockers += (OccupancyMap(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3), OBSTACLE_VOXEL_M,
