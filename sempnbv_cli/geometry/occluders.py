@@ -1,7 +1,6 @@
 """Ray-castable occluders for simulated captures: triangles in an Embree scene (Open3D `RaycastingScene`) and the
-one test every occluder answers, whether a ray from an eye reaches its target before any triangle. The voxel
-map of the planners (`planners.volumetric.OccupancyMap`, cubes) and sampled surfaces (`SurfelMap`, squares in
-their tangent planes) are both built on it.
+one test every occluder answers, whether a ray from an eye reaches its target before any triangle. Voxel maps
+(cubes) and sampled surfaces (`SurfelMap`, squares in their tangent planes) are both built on it.
 """
 
 from __future__ import annotations
