@@ -45,6 +45,10 @@ class PlannerOptions(_Strict):
                                          description="random hemisphere poses added to the oracle's grid")
     oracle_stem_weight: float = Field(4.0, ge=1.0, le=100.0, description="oracle:stem: a new stem voxel counts "
                                       "this much, any other new voxel 1 (the organ-aware oracle)")
+    oracle_stem_aims: int = Field(0, ge=0, le=8, description="oracle:rich and oracle:stem: aim points besides the "
+                                  "plant point, the centroids of this many clusters of the true stem that the "
+                                  "plant-point candidates see (the counterpart of sim_stem_aims, fixed per "
+                                  "episode)")
     completer: CompleterMode = Field(
         "model", description="what the predictive planners get as P_p: the completion checkpoint (model), dense "
         "samples of the target's true surface (truth), or the observed cloud alone (none); a planner spec may "
@@ -63,6 +67,10 @@ class PlannerOptions(_Strict):
     sim_missing_aims: int = Field(0, ge=0, le=8, description="sim planner: aim points besides the plant point, the "
                                   "centroids of this many weighted clusters of what is still missing (each adds "
                                   "the full set of directions × radii; oracle:rich keeps the plant point alone)")
+    sim_stem_aims: int = Field(0, ge=0, le=8, description="sim planner (both variants): aim points at the "
+                               "centroids of this many weighted clusters of the stem-labelled targets, the plant's "
+                               "inner frame (each adds the full set of directions × radii; oracle:rich has its "
+                               "own, oracle_stem_aims)")
     sim_organ_source: Literal["observed", "completer"] = Field(
         "observed", description="sim planner: a predicted target's organ: that of its nearest observed voxel "
         "(observed), or the completer's own label where it has one (completer: --completer truth knows the true "

@@ -3,7 +3,8 @@
 `oracle:rich` scores SimNBV's rich candidates instead (3 distances × the grid directions), with the same
 clearance rule taken against the true plant meshes, so that the distance-choosing planner has a fair anchor.
 `oracle:stem` is `oracle:rich` with a new stem voxel counting `options.oracle_stem_weight`: the anchor of an
-organ-aware planner, what knowing where the stems are would buy.
+organ-aware planner, what knowing where the stems are would buy. With `options.oracle_stem_aims` both also
+look at the centroids of the true stem that their plant-point candidates see (SimNBV's `sim_stem_aims`).
 
 Candidates: the 80 poses of the paper's even-space grid, the top-down view and
 `options.oracle_extra_candidates` random hemisphere poses (drawn once per episode), all looking at the
@@ -21,10 +22,10 @@ import time
 import numpy as np
 
 from sempnbv_cli.config.nbv import PlannerOptions
-from sempnbv_cli.geometry.types import STEM
-from sempnbv_cli.geometry.voxels import unique_voxel_keys
+from sempnbv_cli.geometry.types import STEM, LabeledPoints
+from sempnbv_cli.geometry.voxels import unique_voxel_keys, voxel_centres
 from sempnbv_cli.planners.base import PlanContext, PlanResult
-from sempnbv_cli.planners.candidates import admissible_rich
+from sempnbv_cli.planners.candidates import admissible_rich, weighted_centroids
 from sempnbv_cli.planners.even import GRID_SIZE, paper_grid_poses
 from sempnbv_cli.planners.random_views import random_hemisphere_poses
 from sempnbv_cli.sensors.samplers import top_down_pose
@@ -57,14 +58,17 @@ def oracle_candidates(centre_world: np.ndarray, radius_m: float, rng: np.random.
     return np.concatenate(poses), labels
 
 
-def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions) -> tuple[np.ndarray, list[str], np.ndarray]:
-    """SimNBV's candidate set (every direction × `candidate_radii_m`, looking at the plant point), its labels,
-    and which are admissible: above the lowest observed point and `clearance_m` from the true plant surfaces."""
+def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions, aims_xyz: np.ndarray | None = None,
+                           prefix: str = "") -> tuple[np.ndarray, list[str], np.ndarray]:
+    """SimNBV's candidate set (every direction × `candidate_radii_m`, looking at the aims (A,3) m, by default the
+    plant point), its labels (`prefix` first), and which are admissible: above the lowest observed point and
+    `clearance_m` from the true plant surfaces."""
     if ctx.true_clearance_m is None:
         raise ValueError("oracle:rich needs ctx.true_clearance_m (the true meshes' distance)")
-    cands, high, clear = admissible_rich(ctx.centre_world[None], options.candidate_radii_m, ctx.observed.xyz,
+    aims = ctx.centre_world[None] if aims_xyz is None else aims_xyz
+    cands, high, clear = admissible_rich(aims, options.candidate_radii_m, ctx.observed.xyz,
                                          ctx.true_clearance_m, options.clearance_m)
-    return cands.T_world_cam, [cands.label(i) for i in range(len(cands))], clear & high
+    return cands.T_world_cam, [prefix + cands.label(i) for i in range(len(cands))], clear & high
 
 
 class OraclePlanner:
@@ -105,19 +109,45 @@ class OraclePlanner:
                                                           self.options.oracle_extra_candidates)
             admissible = np.ones(len(self.poses), bool)
         self.reachable = np.array([bool(ok and ctx.is_reachable(T)) for T, ok in zip(self.poses, admissible)])
+        if self.rich and self.options.oracle_stem_aims:
+            self._add_stem_aims(ctx)
+
+    def _add_stem_aims(self, ctx: PlanContext) -> None:
+        """Append the rich candidates around the centroids of `oracle_stem_aims` clusters of the true stem that
+        the plant-point candidates see (their GT captures' stem points, one per 2 mm voxel): SimNBV's
+        `sim_stem_aims` with the true stems in place of the stem-labelled targets."""
+        stems = []
+        for i in np.flatnonzero(self.reachable):
+            pts = self._capture(int(i), ctx)
+            stems.append(np.asarray(pts.xyz, np.float64).reshape(-1, 3)[np.asarray(pts.semantic) == STEM])
+        stem_xyz = np.vstack(stems) if stems else np.zeros((0, 3))
+        voxels = voxel_centres(unique_voxel_keys(stem_xyz, self.voxel_m), self.voxel_m)
+        aims = weighted_centroids(voxels, np.ones(len(voxels)), self.options.oracle_stem_aims)
+        if not len(aims):
+            return
+        poses, labels, admissible = rich_oracle_candidates(ctx, self.options, aims, prefix="stem:")
+        self.poses = np.concatenate([self.poses, poses])
+        self.labels = self.labels + labels
+        self.reachable = np.concatenate([self.reachable, [bool(ok and ctx.is_reachable(T))
+                                                          for T, ok in zip(poses, admissible)]])
 
     def capture_keys(self, i: int, ctx: PlanContext) -> np.ndarray:
         """Voxel keys of what candidate i would capture (cached per episode; with weighted stems, also the keys
         of its stem points)."""
         if i not in self._keys:
-            t0 = time.perf_counter()
-            pts = ctx.simulate_capture(self.poses[i])
-            xyz = np.asarray(pts.xyz, np.float64).reshape(-1, 3)
-            self._keys[i] = unique_voxel_keys(xyz, self.voxel_m)
-            if self.stem_weight != 1.0:
-                self._stem_keys[i] = unique_voxel_keys(xyz[np.asarray(pts.semantic) == STEM], self.voxel_m)
-            self.simulate_s += time.perf_counter() - t0
+            self._capture(i, ctx)
         return self._keys[i]
+
+    def _capture(self, i: int, ctx: PlanContext) -> LabeledPoints:
+        """Candidate i's GT capture; keeps its voxel keys, and those of its stem points when stems weigh more."""
+        t0 = time.perf_counter()
+        pts = ctx.simulate_capture(self.poses[i])
+        xyz = np.asarray(pts.xyz, np.float64).reshape(-1, 3)
+        self._keys[i] = unique_voxel_keys(xyz, self.voxel_m)
+        if self.stem_weight != 1.0:
+            self._stem_keys[i] = unique_voxel_keys(xyz[np.asarray(pts.semantic) == STEM], self.voxel_m)
+        self.simulate_s += time.perf_counter() - t0
+        return pts
 
     def gain(self, i: int, ctx: PlanContext, observed: np.ndarray) -> float:
         """Candidate i's new voxels over the sorted unique `observed` keys, a new stem voxel counting

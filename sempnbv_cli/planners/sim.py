@@ -7,9 +7,10 @@ Per call (docs/planners.md, "SimNBV"):
    none) adds the predicted-new points P_n whose voxels are neither observed nor seen free. Together they are
    the targets, each labelled with the organ of its nearest observed point.
 2. Candidates. Every direction of the 5 × 16 grid and the top-down view, at every radius of
-   `candidate_radii_m`, looking at the plant point (`planners.candidates.rich_candidates`). A pose is
-   admissible when the camera is above the pot and keeps `clearance_m` from every observed and predicted
-   point and from the neighbours' observed points, and (checked in rank order) the arm reaches it.
+   `candidate_radii_m`, looking at the plant point (`planners.candidates.rich_candidates`), and with
+   `sim_stem_aims` at the centroids of the stem-labelled targets too. A pose is admissible when
+   the camera is above the pot and keeps `clearance_m` from every observed and predicted point and from the
+   neighbours' observed points, and (checked in rank order) the arm reaches it.
 3. Simulated capture. Each target is projected into each candidate's image at the camera's resolution
    (`geometry.backproject.pixel_indices_batch`): it counts when it falls inside the image and the depth range
    and the ray from the camera reaches it before any observed map voxel, any predicted blocker (by default, the
@@ -37,6 +38,7 @@ from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.backproject import pixel_indices_batch
 from sempnbv_cli.geometry.occluders import RayOccluders, SurfelMap
 from sempnbv_cli.geometry.pointsets import even_indices
+from sempnbv_cli.geometry.types import STEM
 from sempnbv_cli.geometry.voxels import (
     OBSTACLE_VOXEL_M,
     majority_per_group,
@@ -412,12 +414,16 @@ class SimNBVPlanner:
         return Prediction(pred, predicted_new_points(pred, inp, self.options.pn_margin_m, self.options.pn_voxel_m))
 
     def candidates(self, ctx: PlanContext, targets: Targets) -> tuple[RichCandidates, dict]:
-        """The admissible rich candidates (above the pot, clear of the plant and the neighbours)."""
+        """The admissible rich candidates (above the pot, clear of the plant and the neighbours) around the plant
+        point, the `sim_missing_aims` centroids of the targets and the `sim_stem_aims` centroids of the
+        stem-labelled targets."""
         obstacles = [targets.omap.centres_m(targets.omap.occupied_ijk), targets.predicted_xyz]
         if ctx.obstacles_xyz is not None:
             obstacles.append(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3))
+        stem = targets.organ == STEM
         aims = np.vstack([np.asarray(ctx.centre_world, np.float64).reshape(1, 3),
-                          weighted_centroids(targets.xyz, targets.weight, self.options.sim_missing_aims)])
+                          weighted_centroids(targets.xyz, targets.weight, self.options.sim_missing_aims),
+                          weighted_centroids(targets.xyz[stem], targets.weight[stem], self.options.sim_stem_aims)])
         cands, high, clear = admissible_rich(aims, self.options.candidate_radii_m, ctx.observed.xyz,
                                              obstacle_distance(np.vstack(obstacles), self.options.clearance_m),
                                              self.options.clearance_m)

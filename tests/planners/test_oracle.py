@@ -141,6 +141,39 @@ def test_stem_oracle_weighs_new_stem_voxels():
     assert whole_gain[rs.info["best_index"]] < whole_gain[rp.info["best_index"]]
 
 
+def test_rich_oracle_stem_aims_look_at_the_true_stem_its_candidates_see():
+    """With one stem aim, oracle:rich appends the rich candidates around the mean of the 2 mm voxels of the stem
+    points that its plant-point candidates capture (recomputed here from the captures, voxelised with floor
+    division), keeps their clearance, and renders each plant-point candidate once."""
+    capture, top = FakeCapture(), top_down_pose(CENTRE)
+    observed = capture(top).xyz
+    ctx = _ctx(observed, top[None], capture)
+    ctx.true_clearance_m = lambda eyes: np.linalg.norm(eyes - CENTRE, axis=1) - AXES_M.max()
+    plain, aimed = OraclePlanner("rich", PlannerOptions()), OraclePlanner("rich", PlannerOptions(oracle_stem_aims=1))
+    plain.plan(ctx)
+    capture.calls = 0
+    res = aimed.plan(ctx)
+    n = len(plain.poses)
+    assert len(aimed.poses) == 2 * n and aimed.labels[n].startswith("stem:")
+    np.testing.assert_array_equal(aimed.poses[:n], plain.poses)
+    stem_voxels = set()
+    for i in np.flatnonzero(plain.reachable):
+        pts = capture(plain.poses[i])
+        stem_voxels |= _voxels(pts.xyz[pts.semantic == 1])
+    capture.calls -= int(plain.reachable.sum())
+    expected_aim = (np.array(sorted(stem_voxels)) + 0.5).mean(axis=0) * 0.002
+    eyes = aimed.poses[n:, :3, 3]
+    forward = aimed.poses[n:, :3, 2]
+    # every appended camera looks at the stem aim: the aim lies on its optical axis
+    to_aim = expected_aim - eyes
+    along = np.einsum("kj,kj->k", to_aim, forward)
+    np.testing.assert_allclose(np.linalg.norm(to_aim - along[:, None] * forward, axis=1), 0.0, atol=1e-6)
+    assert expected_aim[2] < CENTRE[2] - 0.05
+    assert not aimed.reachable[n:][ctx.true_clearance_m(eyes) < PlannerOptions().clearance_m].any()
+    assert capture.calls == int(aimed.reachable.sum())               # every reachable candidate rendered once
+    assert res.info["n_candidates"] == 2 * n
+
+
 def test_oracle_arguments():
     assert OraclePlanner("5", PlannerOptions()).voxel_m == pytest.approx(0.005)
     assert OraclePlanner("5mm", PlannerOptions()).name == "oracle:5"

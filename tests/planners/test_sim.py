@@ -355,6 +355,33 @@ def test_targets_carry_the_organ_of_the_nearest_observation_and_split_by_it():
     np.testing.assert_array_equal(stems.tolerance_m, targets.tolerance_m[targets.organ == 1])
 
 
+def test_stem_aims_look_at_the_stem_labelled_targets():
+    """With one stem aim the candidates also look at the weighted mean of the stem-labelled targets (one k-means
+    cluster is that mean, computed here with np.average), in both variants (`sim:whole` weighs the targets
+    alike, so its mean differs); without stems there is no extra aim."""
+    from sempnbv_cli.planners.sim import find_targets
+
+    observed = _top_down_seen()
+    labels = np.where(observed[:, 0] > CENTRE[0] + 0.04, 1, 2).astype(np.uint8)   # a stem strip on the +x side
+    ctx = _context(observed, None, completer=FakeCompleter(SPHERE))
+    n_dir, n_radii = len(view_directions()), len(PlannerOptions().candidate_radii_m)
+    for arg in (None, "whole"):
+        planner = SimNBVPlanner(arg, PlannerOptions(sim_stem_aims=1))
+        for stem_labels, n_aims in ((labels, 2), (np.full_like(labels, 2), 1)):
+            ctx.observed = LabeledPoints(observed, stem_labels, np.ones(len(observed), np.uint16))
+            targets = find_targets(ctx, planner.predict(observed, ctx.completer), planner.options,
+                                   planner.organ_exponent)
+            stem = targets.organ == 1
+            cands, info = planner.candidates(ctx, targets)
+            assert info["n_candidates"] == n_aims * n_radii * n_dir and len(cands.aims_xyz) == n_aims
+            np.testing.assert_allclose(cands.aims_xyz[0], CENTRE)
+            if n_aims == 2:
+                assert 0 < stem.sum() < len(stem)
+                np.testing.assert_allclose(cands.aims_xyz[1], np.average(targets.xyz[stem], axis=0,
+                                                                         weights=targets.weight[stem]), atol=1e-9)
+                assert cands.aims_xyz[1][0] > CENTRE[0] + 0.02 and (cands.aim_of == 1).any()
+
+
 def test_predicted_blockers_are_the_prediction_voxels_outside_the_observed_map_voxels():
     """P_p hides as its own 2 mm voxels, except where an observed 4 mm map voxel holds them already (checked one
     point at a time with floor division)."""
