@@ -71,6 +71,11 @@ def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions, aims_xyz: 
     return cands.T_world_cam, [prefix + cands.label(i) for i in range(len(cands))], clear & high
 
 
+def _reachable(ctx: PlanContext, poses: np.ndarray, admissible: np.ndarray) -> np.ndarray:
+    """(K,) bool: the poses (K,4,4) that are admissible (K,) and that the arm reaches (asked only for those)."""
+    return np.array([bool(ok and ctx.is_reachable(T)) for T, ok in zip(poses, admissible)], bool)
+
+
 class OraclePlanner:
     """Greedy ground-truth coverage over a dense candidate set (spec `oracle`, or `oracle:5` for 5 mm voxels;
     `oracle:rich` over the rich candidates; `oracle:stem` there with stem voxels weighted)."""
@@ -108,7 +113,7 @@ class OraclePlanner:
             self.poses, self.labels = oracle_candidates(ctx.centre_world, ctx.radius_m, ctx.rng,
                                                           self.options.oracle_extra_candidates)
             admissible = np.ones(len(self.poses), bool)
-        self.reachable = np.array([bool(ok and ctx.is_reachable(T)) for T, ok in zip(self.poses, admissible)])
+        self.reachable = _reachable(ctx, self.poses, admissible)
         if self.rich and self.options.oracle_stem_aims:
             self._add_stem_aims(ctx)
 
@@ -128,8 +133,7 @@ class OraclePlanner:
         poses, labels, admissible = rich_oracle_candidates(ctx, self.options, aims, prefix="stem:")
         self.poses = np.concatenate([self.poses, poses])
         self.labels = self.labels + labels
-        self.reachable = np.concatenate([self.reachable, [bool(ok and ctx.is_reachable(T))
-                                                          for T, ok in zip(poses, admissible)]])
+        self.reachable = np.concatenate([self.reachable, _reachable(ctx, poses, admissible)])
 
     def capture_keys(self, i: int, ctx: PlanContext) -> np.ndarray:
         """Voxel keys of what candidate i would capture (cached per episode; with weighted stems, also the keys

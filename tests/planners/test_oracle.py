@@ -151,16 +151,15 @@ def test_rich_oracle_stem_aims_look_at_the_true_stem_its_candidates_see():
     ctx.true_clearance_m = lambda eyes: np.linalg.norm(eyes - CENTRE, axis=1) - AXES_M.max()
     plain, aimed = OraclePlanner("rich", PlannerOptions()), OraclePlanner("rich", PlannerOptions(oracle_stem_aims=1))
     plain.plan(ctx)
+    stem_voxels = set()
+    for i in np.flatnonzero(plain.reachable):
+        pts = capture(plain.poses[i])
+        stem_voxels |= _voxels(pts.xyz[pts.semantic == 1])
     capture.calls = 0
     res = aimed.plan(ctx)
     n = len(plain.poses)
     assert len(aimed.poses) == 2 * n and aimed.labels[n].startswith("stem:")
     np.testing.assert_array_equal(aimed.poses[:n], plain.poses)
-    stem_voxels = set()
-    for i in np.flatnonzero(plain.reachable):
-        pts = capture(plain.poses[i])
-        stem_voxels |= _voxels(pts.xyz[pts.semantic == 1])
-    capture.calls -= int(plain.reachable.sum())
     expected_aim = (np.array(sorted(stem_voxels)) + 0.5).mean(axis=0) * 0.002
     eyes = aimed.poses[n:, :3, 3]
     forward = aimed.poses[n:, :3, 2]
