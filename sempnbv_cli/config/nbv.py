@@ -56,6 +56,10 @@ class PlannerOptions(_Strict):
     candidate_radii_m: list[float] = Field(
         [0.40, 0.30, 0.25], min_length=1, description="camera distances of the rich candidate set (sim planner, "
         "oracle:rich): every direction of the 5 × 16 grid and the top-down view at each")
+    aim_radii_m: list[float] = Field(
+        [], description="camera distances of the extra aims' candidates (sim_missing_aims, sim_stem_aims, "
+        "oracle_stem_aims): every direction at each; empty = candidate_radii_m. The plant point keeps "
+        "candidate_radii_m")
     clearance_m: float = Field(0.03, ge=0.0, le=0.3, description="rich candidates: the camera keeps this distance "
                                "from every observed and predicted plant point and the neighbours' observed points "
                                "(oracle:rich: from the true meshes)")

@@ -114,25 +114,27 @@ def view_directions() -> np.ndarray:
     return np.vstack([eyes, [0.0, 0.0, 1.0]])
 
 
-def rich_candidates(aims_xyz: np.ndarray, radii_m: tuple[float, ...] | list[float]) -> RichCandidates:
-    """Every direction × radius × aim (aims (A,3) m, first the plant point), radius-major within each aim. The
-    poses at one radius around an aim are bit-identical to the paper's grid and top-down view there
-    (`hemisphere_grid`, `top_down_pose`), so renders cached for those poses are shared."""
+def rich_candidates(aims_xyz: np.ndarray, radii_m: tuple[float, ...] | list[float],
+                    aim_radii_m: tuple[float, ...] | list[float] | None = None) -> RichCandidates:
+    """Every direction × radius × aim (aims (A,3) m, first the plant point), radius-major within each aim: the
+    first aim at `radii_m`, the others at `aim_radii_m` (None or empty: `radii_m` too). The poses at one radius
+    around an aim are bit-identical to the paper's grid and top-down view there (`hemisphere_grid`,
+    `top_down_pose`), so renders cached for those poses are shared."""
     aims = np.asarray(aims_xyz, np.float64).reshape(-1, 3)
-    radii = np.asarray(list(radii_m), np.float64)
+    first = [float(r) for r in radii_m]
+    others = [float(r) for r in aim_radii_m] if aim_radii_m else first
     n_dir = len(view_directions())
     eyes, T, a, r = [], [], [], []
     for ai, aim in enumerate(aims):
-        for ri, radius in enumerate(radii):
-            grid = hemisphere_grid(aim, float(radius))[0]
-            e = np.vstack([grid, aim + [0.0, 0.0, float(radius)]])
+        for radius in first if ai == 0 else others:
+            grid = hemisphere_grid(aim, radius)[0]
+            e = np.vstack([grid, aim + [0.0, 0.0, radius]])
             eyes.append(e)
             T.append(look_at_batch(e, aim))
             a.append(np.full(n_dir, ai))
-            r.append(np.full(n_dir, ri))
-    r = np.concatenate(r)
-    return RichCandidates(np.concatenate(T), np.concatenate(eyes), aims, np.concatenate(a), radii[r],
-                          np.tile(np.arange(n_dir), len(aims) * len(radii)))
+            r.append(np.full(n_dir, radius))
+    return RichCandidates(np.concatenate(T), np.concatenate(eyes), aims, np.concatenate(a), np.concatenate(r),
+                          np.tile(np.arange(n_dir), len(r)))
 
 
 def weighted_centroids(xyz: np.ndarray, weight: np.ndarray, k: int, iterations: int = 10) -> np.ndarray:
@@ -163,13 +165,14 @@ def min_camera_z(observed_xyz: np.ndarray) -> float:
 
 
 def admissible_rich(aims_xyz: np.ndarray, radii_m: list[float], observed_xyz: np.ndarray,
-                    clearance_of: Callable[[np.ndarray], np.ndarray], clearance_m: float
-                    ) -> tuple[RichCandidates, np.ndarray, np.ndarray]:
-    """The rich candidates around the aim points (A,3) m (the plant point first), and per candidate (K,) bool:
+                    clearance_of: Callable[[np.ndarray], np.ndarray], clearance_m: float,
+                    aim_radii_m: list[float] | None = None) -> tuple[RichCandidates, np.ndarray, np.ndarray]:
+    """The rich candidates around the aim points (A,3) m (the plant point first, at `radii_m`; the others at
+    `aim_radii_m`, default `radii_m`), and per candidate (K,) bool:
     is its camera above the pot (`min_camera_z` of the observed cloud), and does it keep `clearance_m` from the
     obstacles, whose distance from camera centres (K,3) `clearance_of` gives (K,) m (observed points for a
     planner, true meshes for the oracle: the same rule on different knowledge)."""
-    cands = rich_candidates(np.asarray(aims_xyz, np.float64).reshape(-1, 3), radii_m)
+    cands = rich_candidates(np.asarray(aims_xyz, np.float64).reshape(-1, 3), radii_m, aim_radii_m)
     high = cands.eyes_xyz[:, 2] > min_camera_z(observed_xyz)
     clear = np.asarray(clearance_of(cands.eyes_xyz)) >= clearance_m
     return cands, high, clear

@@ -60,14 +60,15 @@ def oracle_candidates(centre_world: np.ndarray, radius_m: float, rng: np.random.
 
 def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions, aims_xyz: np.ndarray | None = None,
                            prefix: str = "") -> tuple[np.ndarray, list[str], np.ndarray]:
-    """SimNBV's candidate set (every direction × `candidate_radii_m`, looking at the aims (A,3) m, by default the
-    plant point), its labels (`prefix` first), and which are admissible: above the lowest observed point and
-    `clearance_m` from the true plant surfaces."""
+    """SimNBV's candidate set (every direction × `candidate_radii_m` looking at the plant point, or, given aims
+    (A,3) m, × `aim_radii_m` looking at those), its labels (`prefix` first), and which are admissible: above the
+    lowest observed point and `clearance_m` from the true plant surfaces."""
     if ctx.true_clearance_m is None:
         raise ValueError("oracle:rich needs ctx.true_clearance_m (the true meshes' distance)")
     aims = ctx.centre_world[None] if aims_xyz is None else aims_xyz
-    cands, high, clear = admissible_rich(aims, options.candidate_radii_m, ctx.observed.xyz,
-                                         ctx.true_clearance_m, options.clearance_m)
+    radii = options.candidate_radii_m if aims_xyz is None else options.aim_radii_m or options.candidate_radii_m
+    cands, high, clear = admissible_rich(aims, radii, ctx.observed.xyz, ctx.true_clearance_m, options.clearance_m,
+                                         radii)
     return cands.T_world_cam, [prefix + cands.label(i) for i in range(len(cands))], clear & high
 
 

@@ -416,7 +416,7 @@ class SimNBVPlanner:
     def candidates(self, ctx: PlanContext, targets: Targets) -> tuple[RichCandidates, dict]:
         """The admissible rich candidates (above the pot, clear of the plant and the neighbours) around the plant
         point, the `sim_missing_aims` centroids of the targets and the `sim_stem_aims` centroids of the
-        stem-labelled targets."""
+        stem-labelled targets (those two at `aim_radii_m`)."""
         obstacles = [targets.omap.centres_m(targets.omap.occupied_ijk), targets.predicted_xyz]
         if ctx.obstacles_xyz is not None:
             obstacles.append(np.asarray(ctx.obstacles_xyz, np.float64).reshape(-1, 3))
@@ -426,7 +426,7 @@ class SimNBVPlanner:
                           weighted_centroids(targets.xyz[stem], targets.weight[stem], self.options.sim_stem_aims)])
         cands, high, clear = admissible_rich(aims, self.options.candidate_radii_m, ctx.observed.xyz,
                                              obstacle_distance(np.vstack(obstacles), self.options.clearance_m),
-                                             self.options.clearance_m)
+                                             self.options.clearance_m, self.options.aim_radii_m)
         return cands.subset(high & clear), {"n_candidates": len(cands), "n_low": int((~high).sum()),
                                             "n_blocked": int((high & ~clear).sum())}
 

@@ -171,6 +171,11 @@ def test_rich_oracle_stem_aims_look_at_the_true_stem_its_candidates_see():
     assert not aimed.reachable[n:][ctx.true_clearance_m(eyes) < PlannerOptions().clearance_m].any()
     assert capture.calls == int(aimed.reachable.sum())               # every reachable candidate rendered once
     assert res.info["n_candidates"] == 2 * n
+    close = OraclePlanner("rich", PlannerOptions(oracle_stem_aims=1, aim_radii_m=[0.25]))
+    close.plan(ctx)
+    stem_eyes = close.poses[n:, :3, 3]
+    assert len(close.poses) == n + n // len(PlannerOptions().candidate_radii_m)
+    np.testing.assert_allclose(np.linalg.norm(stem_eyes - expected_aim, axis=1), 0.25, atol=1e-9)
 
 
 def test_oracle_arguments():

@@ -32,6 +32,25 @@ def test_rich_candidates_sit_at_their_radius_and_look_at_their_aim():
     assert set(np.round(c.radius_m, 2)) == {0.40, 0.25}
 
 
+def test_extra_aims_take_their_own_radii_and_the_plant_point_keeps_all():
+    """`aim_radii_m` sets the radii around every aim but the first (the plant point), and the poses around each
+    aim at one radius are the same whichever radii the other aims have."""
+    aims = np.array([CENTRE, CENTRE + [0.02, 0.0, -0.03], CENTRE + [-0.01, 0.02, -0.05]])
+    full = rich_candidates(aims, [0.40, 0.30, 0.25])
+    close = rich_candidates(aims, [0.40, 0.30, 0.25], [0.30, 0.25])
+    assert len(close) == (3 + 2 + 2) * 81 and len(full) == 9 * 81
+    for a, radii in ((0, {0.40, 0.30, 0.25}), (1, {0.30, 0.25}), (2, {0.30, 0.25})):
+        assert set(np.round(close.radius_m[close.aim_of == a], 2)) == radii
+    def poses(c: RichCandidates) -> set:
+        return {(int(a), round(float(r), 2), int(d)) for a, r, d in zip(c.aim_of, c.radius_m, c.direction_of)}
+
+    assert poses(close) < poses(full)
+    same = np.flatnonzero(np.isin(np.round(full.radius_m, 2), [0.30, 0.25]) | (full.aim_of == 0))
+    np.testing.assert_array_equal(close.T_world_cam, full.T_world_cam[same])
+    np.testing.assert_array_equal(rich_candidates(aims, [0.40, 0.30], []).T_world_cam,
+                                  rich_candidates(aims, [0.40, 0.30]).T_world_cam)
+
+
 def test_clearance_against_brute_force():
     rng = np.random.default_rng(0)
     eyes, obstacles = rng.uniform(-0.2, 0.2, (300, 3)), rng.uniform(-0.2, 0.2, (200, 3))
@@ -380,6 +399,12 @@ def test_stem_aims_look_at_the_stem_labelled_targets():
                 np.testing.assert_allclose(cands.aims_xyz[1], np.average(targets.xyz[stem], axis=0,
                                                                          weights=targets.weight[stem]), atol=1e-9)
                 assert cands.aims_xyz[1][0] > CENTRE[0] + 0.02 and (cands.aim_of == 1).any()
+    close = SimNBVPlanner(None, PlannerOptions(sim_stem_aims=1, aim_radii_m=[0.25]))
+    ctx.observed = LabeledPoints(observed, labels, np.ones(len(observed), np.uint16))
+    targets = find_targets(ctx, close.predict(observed, ctx.completer), close.options, close.organ_exponent)
+    cands, info = close.candidates(ctx, targets)
+    assert info["n_candidates"] == (n_radii + 1) * n_dir
+    np.testing.assert_allclose(cands.radius_m[cands.aim_of == 1], 0.25)
 
 
 def test_predicted_blockers_are_the_prediction_voxels_outside_the_observed_map_voxels():
