@@ -167,9 +167,10 @@ class OraclePlanner:
     def plan(self, ctx: PlanContext) -> PlanResult:
         if ctx.simulate_capture is None:
             raise ValueError("oracle planner needs ctx.simulate_capture (ground-truth capture probe)")
-        t0 = time.perf_counter()
+        t0, simulated_before = time.perf_counter(), self.simulate_s
         self._ensure_candidates(ctx)
-        t1 = time.perf_counter()
+        # the captures that choosing the stem aims needs are rendering, "other" like every capture
+        t1 = time.perf_counter() - (self.simulate_s - simulated_before)
         observed = unique_voxel_keys(ctx.observed.xyz, self.voxel_m)
         gains: list[float | None] = [None] * len(self.poses)
         for i in np.flatnonzero(self.reachable):
