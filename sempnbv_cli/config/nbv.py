@@ -70,11 +70,11 @@ class PlannerOptions(_Strict):
                                     "(1 / (n_organs · s)) ** this (0 = every voxel alike)")
     sim_missing_aims: int = Field(0, ge=0, le=8, description="sim planner: aim points besides the plant point, the "
                                   "centroids of this many weighted clusters of what is still missing (each adds "
-                                  "the full set of directions × radii; oracle:rich keeps the plant point alone)")
+                                  "every direction × aim_radii_m; oracle:rich keeps the plant point alone)")
     sim_stem_aims: int = Field(0, ge=0, le=8, description="sim planner (both variants): aim points at the "
                                "centroids of this many weighted clusters of the stem-labelled targets, the plant's "
-                               "inner frame (each adds the full set of directions × radii; oracle:rich has its "
-                               "own, oracle_stem_aims)")
+                               "inner frame (each adds every direction × aim_radii_m; oracle:rich has its own, "
+                               "oracle_stem_aims)")
     sim_organ_source: Literal["observed", "completer"] = Field(
         "observed", description="sim planner: a predicted target's organ: that of its nearest observed voxel "
         "(observed), or the completer's own label where it has one (completer: --completer truth knows the true "

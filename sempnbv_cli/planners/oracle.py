@@ -25,7 +25,7 @@ from sempnbv_cli.config.nbv import PlannerOptions
 from sempnbv_cli.geometry.types import STEM, LabeledPoints
 from sempnbv_cli.geometry.voxels import unique_voxel_keys, voxel_centres
 from sempnbv_cli.planners.base import PlanContext, PlanResult
-from sempnbv_cli.planners.candidates import admissible_rich, weighted_centroids
+from sempnbv_cli.planners.candidates import RichCandidates, admissible_rich, weighted_centroids
 from sempnbv_cli.planners.even import GRID_SIZE, paper_grid_poses
 from sempnbv_cli.planners.random_views import random_hemisphere_poses
 from sempnbv_cli.sensors.samplers import top_down_pose
@@ -58,18 +58,17 @@ def oracle_candidates(centre_world: np.ndarray, radius_m: float, rng: np.random.
     return np.concatenate(poses), labels
 
 
-def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions, aims_xyz: np.ndarray | None = None,
-                           prefix: str = "") -> tuple[np.ndarray, list[str], np.ndarray]:
-    """SimNBV's candidate set (every direction × `candidate_radii_m` looking at the plant point, or, given aims
-    (A,3) m, × `aim_radii_m` looking at those), its labels (`prefix` first), and which are admissible: above the
-    lowest observed point and `clearance_m` from the true plant surfaces."""
+def rich_oracle_candidates(ctx: PlanContext, options: PlannerOptions, extra_aims_xyz: np.ndarray | None = None
+                           ) -> tuple[RichCandidates, np.ndarray]:
+    """SimNBV's candidate set: every direction × `candidate_radii_m` looking at the plant point, and × `aim_radii_m`
+    looking at each of the extra aims (A,3) m if given; and which are admissible (K,) bool: above the lowest
+    observed point and `clearance_m` from the true plant surfaces."""
     if ctx.true_clearance_m is None:
         raise ValueError("oracle:rich needs ctx.true_clearance_m (the true meshes' distance)")
-    aims = ctx.centre_world[None] if aims_xyz is None else aims_xyz
-    radii = options.candidate_radii_m if aims_xyz is None else options.aim_radii_m or options.candidate_radii_m
-    cands, high, clear = admissible_rich(aims, radii, ctx.observed.xyz, ctx.true_clearance_m, options.clearance_m,
-                                         radii)
-    return cands.T_world_cam, [prefix + cands.label(i) for i in range(len(cands))], clear & high
+    aims = ctx.centre_world[None] if extra_aims_xyz is None else np.vstack([ctx.centre_world[None], extra_aims_xyz])
+    cands, high, clear = admissible_rich(aims, options.candidate_radii_m, ctx.observed.xyz, ctx.true_clearance_m,
+                                         options.clearance_m, options.aim_radii_m)
+    return cands, clear & high
 
 
 def _reachable(ctx: PlanContext, poses: np.ndarray, admissible: np.ndarray) -> np.ndarray:
@@ -109,7 +108,8 @@ class OraclePlanner:
         if self.poses is not None:
             return
         if self.rich:
-            self.poses, self.labels, admissible = rich_oracle_candidates(ctx, self.options)
+            cands, admissible = rich_oracle_candidates(ctx, self.options)
+            self.poses, self.labels = cands.T_world_cam, [cands.label(i) for i in range(len(cands))]
         else:
             self.poses, self.labels = oracle_candidates(ctx.centre_world, ctx.radius_m, ctx.rng,
                                                           self.options.oracle_extra_candidates)
@@ -131,10 +131,11 @@ class OraclePlanner:
         aims = weighted_centroids(voxels, np.ones(len(voxels)), self.options.oracle_stem_aims)
         if not len(aims):
             return
-        poses, labels, admissible = rich_oracle_candidates(ctx, self.options, aims, prefix="stem:")
-        self.poses = np.concatenate([self.poses, poses])
-        self.labels = self.labels + labels
-        self.reachable = np.concatenate([self.reachable, _reachable(ctx, poses, admissible)])
+        cands, admissible = rich_oracle_candidates(ctx, self.options, aims)
+        new = np.flatnonzero(cands.aim_of > 0)         # the plant point's candidates are there already
+        self.poses = np.concatenate([self.poses, cands.T_world_cam[new]])
+        self.labels = self.labels + ["stem:" + cands.label(i) for i in new]
+        self.reachable = np.concatenate([self.reachable, _reachable(ctx, cands.T_world_cam[new], admissible[new])])
 
     def capture_keys(self, i: int, ctx: PlanContext) -> np.ndarray:
         """Voxel keys of what candidate i would capture (cached per episode; with weighted stems, also the keys

@@ -7,8 +7,9 @@ Per call (docs/planners.md, "SimNBV"):
    none) adds the predicted-new points P_n whose voxels are neither observed nor seen free. Together they are
    the targets, each labelled with the organ of its nearest observed point.
 2. Candidates. Every direction of the 5 × 16 grid and the top-down view, at every radius of
-   `candidate_radii_m`, looking at the plant point (`planners.candidates.rich_candidates`), and with
-   `sim_stem_aims` at the centroids of the stem-labelled targets too. A pose is admissible when
+   `candidate_radii_m`, looking at the plant point (`planners.candidates.rich_candidates`), and at every radius
+   of `aim_radii_m` around the extra aims: `sim_missing_aims` centroids of the targets, `sim_stem_aims` of the
+   stem-labelled ones. A pose is admissible when
    the camera is above the pot and keeps `clearance_m` from every observed and predicted point and from the
    neighbours' observed points, and (checked in rank order) the arm reaches it.
 3. Simulated capture. Each target is projected into each candidate's image at the camera's resolution
